@@ -1,0 +1,60 @@
+#!/usr/bin/env bash
+# Runs every test of mmuav, doing its own set-up first, on a fresh machine of this kind.
+# Idempotent: a second run skips the set-up that is already there.
+#
+#   bash scripts/test-all.sh
+#
+# Set-up: the thumbv7em-none-eabihf target, Debian's qemu-system-arm (the MCU firmware runs
+# under QEMU's mps2-an386), and a Python venv (default .venv, or $MMUAV_VENV) with the PyPI
+# clients the end-to-end tests drive (tests/python/requirements.txt).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+root=$(pwd)
+
+step() { printf '\n=== %s\n' "$*"; }
+
+step "set-up: Rust target thumbv7em-none-eabihf"
+if ! rustup target list --installed | grep -qx thumbv7em-none-eabihf; then
+    rustup target add thumbv7em-none-eabihf
+fi
+
+step "set-up: Debian packages"
+need=()
+command -v qemu-system-arm >/dev/null 2>&1 || need+=(qemu-system-arm)
+if ((${#need[@]})); then
+    export DEBIAN_FRONTEND=noninteractive
+    apt-get update -qq
+    apt-get install -y -qq "${need[@]}"
+fi
+
+step "set-up: Python venv"
+venv=${MMUAV_VENV:-$root/.venv}
+[ -x "$venv/bin/python" ] || python3 -m venv "$venv"
+stamp="$venv/.mmuav-requirements"
+if ! cmp -s tests/python/requirements.txt "$stamp"; then
+    "$venv/bin/pip" install -q --disable-pip-version-check -r tests/python/requirements.txt
+    cp tests/python/requirements.txt "$stamp"
+fi
+
+step "hygiene: cargo fmt, clippy, doc"
+cargo fmt --all --check
+cargo clippy --workspace --all-targets -- -D warnings
+RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --quiet
+
+step "mmuav-core builds for the flight MCU (thumbv7em-none-eabihf)"
+cargo build -p mmuav-core --target thumbv7em-none-eabihf --release
+
+step "Rust tests (unit, property, end-to-end), profile ci = release + debug assertions"
+cargo test --workspace --profile ci
+
+step "Python client tests (PyIT2FLS oracle, pymavlink, MAVSDK)"
+cargo build --workspace --profile ci --bins
+export MMUAV_BIN_DIR="$root/target/ci"
+"$venv/bin/python" -m pytest tests/python -q
+
+if [ -f benches/mcu/Cargo.toml ]; then
+    step "MCU firmware under QEMU (mps2-an386, Cortex-M4F)"
+    (cd benches/mcu && cargo run --release)
+fi
+
+step "all tests passed"
