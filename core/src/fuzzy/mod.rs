@@ -1,1 +1,210 @@
 //! Interval type-2 Takagi–Sugeno–Kang fuzzy systems (section 4 of the paper).
+//!
+//! | paper | item |
+//! |---|---|
+//! | (45) rules, (46) IT2 Gaussian sets | [`It2Gaussian`], [`RuleBase`] |
+//! | (47)-(48) firing intervals, product t-norm | [`RuleBase::firing`], [`Firing`] |
+//! | (49)-(56) type reduction, KM listings | [`TypeReducer`], [`Reduction`], [`SortOrder`] |
+//! | (57) crisp output and mean basis `W` | [`Reduction::y`], [`Reduction::w`], [`Fis::eval`] |
+//!
+//! A [`Fis`] bundles a rule base, its consequents `theta`, a type-reduction method and the sort
+//! order kept between steps: `eval(x)` gives `y`, `y_l`, `y_r` and the basis vectors the
+//! adaptive laws need. The controller uses [`Fis2x3`] (2 inputs, 3 sets each, 9 rules) and
+//! [`Fis4x3`] (4 inputs, 81 rules).
+//!
+//! ```
+//! use mmuav_core::fuzzy::{Fis2x3, RuleBase, TypeReducer};
+//! let rules = RuleBase::uniform([(-1.0, 1.0), (-2.0, 2.0)], 0.8)?;
+//! let mut fis = Fis2x3::new(rules, [0.5; 9], TypeReducer::Exact)?;
+//! let r = fis.eval(&[0.2, -0.3])?;
+//! assert!((r.y - 0.5).abs() < 1e-6); // every consequent 0.5
+//! assert!((r.w.iter().sum::<f32>() - 1.0).abs() < 1e-6);
+//! # Ok::<(), mmuav_core::fuzzy::FuzzyError>(())
+//! ```
+//!
+//! Errors are a small `Copy` enum, [`FuzzyError`]; nothing here panics or returns NaN.
+
+mod rule_base;
+mod sets;
+mod type_reduction;
+
+pub use rule_base::{Firing, RuleBase};
+pub use sets::It2Gaussian;
+pub use type_reduction::{
+    DynSortOrder, Reduction, ReductionSummary, SortOrder, TypeReducer, MAX_DYN_RULES,
+};
+
+use core::fmt;
+
+/// Why a fuzzy computation gave no result.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FuzzyError {
+    /// An input `x_p` is NaN or infinite (or so large that every membership exponent overflows).
+    NonFiniteInput,
+    /// Every upper firing strength is zero (input far from every rule centre, or no rule).
+    NoRuleFires,
+    /// A set has a non-finite mean or a standard deviation that is not finite and positive, or
+    /// a range is empty.
+    InvalidSet,
+    /// The lower-MF scale is outside `[0, 1]`.
+    InvalidLowerScale,
+    /// `N` differs from `MFS^INPUTS`, is 0, exceeds the supported size, or slice lengths differ.
+    InvalidSize,
+    /// A consequent `theta^L` is NaN or infinite.
+    NonFiniteConsequent,
+    /// A firing bound is NaN, infinite or negative, or a lower bound exceeds its upper bound.
+    InvalidFiring,
+    /// The result would not be finite (not reachable for checked inputs; kept typed).
+    NonFiniteOutput,
+}
+
+impl fmt::Display for FuzzyError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            FuzzyError::NonFiniteInput => "input is NaN or infinite",
+            FuzzyError::NoRuleFires => "no rule fires (every upper firing strength is zero)",
+            FuzzyError::InvalidSet => {
+                "invalid fuzzy set (mean not finite, std not finite and positive, or empty range)"
+            }
+            FuzzyError::InvalidLowerScale => "lower membership scale outside [0, 1]",
+            FuzzyError::InvalidSize => "rule count does not match the sizes or is out of range",
+            FuzzyError::NonFiniteConsequent => "consequent theta is NaN or infinite",
+            FuzzyError::InvalidFiring => {
+                "firing interval not finite, negative, or lower bound above upper bound"
+            }
+            FuzzyError::NonFiniteOutput => "type reduction result is not finite",
+        })
+    }
+}
+
+/// An interval type-2 TSK fuzzy inference system: rule base, consequents `theta` (56), the
+/// type-reduction method and the sort order of `theta` kept between evaluations.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fis<const INPUTS: usize, const MFS: usize, const N: usize> {
+    /// The antecedents (45)-(48).
+    pub rules: RuleBase<INPUTS, MFS, N>,
+    /// The crisp consequents `theta^L`, in rule order (56). The adaptive laws update these.
+    pub theta: [f32; N],
+    /// The type-reduction method.
+    pub reducer: TypeReducer,
+    order: SortOrder<N>,
+}
+
+/// 2 inputs x 3 sets = 9 rules.
+pub type Fis2x3 = Fis<2, 3, 9>;
+/// 4 inputs x 3 sets = 81 rules.
+pub type Fis4x3 = Fis<4, 3, 81>;
+
+impl<const INPUTS: usize, const MFS: usize, const N: usize> Fis<INPUTS, MFS, N> {
+    /// A system with consequents `theta`.
+    ///
+    /// Errors: [`FuzzyError::NonFiniteConsequent`] if a consequent is not finite.
+    pub fn new(
+        rules: RuleBase<INPUTS, MFS, N>,
+        theta: [f32; N],
+        reducer: TypeReducer,
+    ) -> Result<Self, FuzzyError> {
+        if !theta.iter().all(|t| t.is_finite()) {
+            return Err(FuzzyError::NonFiniteConsequent);
+        }
+        let mut order = SortOrder::new();
+        order.repair(&theta);
+        Ok(Self {
+            rules,
+            theta,
+            reducer,
+            order,
+        })
+    }
+
+    /// Evaluates the system at `x`: firing (47)-(48) (scaled, see
+    /// [`RuleBase::firing_scaled`]: same result, no underflow), type reduction (50)-(56),
+    /// output and mean basis (57). The sort order of `theta` is repaired incrementally.
+    ///
+    /// Errors: [`FuzzyError::NonFiniteInput`], [`FuzzyError::NonFiniteConsequent`] (e.g. a
+    /// diverged adaptive law); the state is unchanged by an error except the sort order.
+    pub fn eval(&mut self, x: &[f32; INPUTS]) -> Result<Reduction<N>, FuzzyError> {
+        let f = self.rules.firing_scaled(x)?;
+        self.reducer.reduce(&self.theta, &f, &mut self.order)
+    }
+
+    /// The sort order of `theta` as of the last evaluation.
+    pub fn order(&self) -> &SortOrder<N> {
+        &self.order
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fis_far_from_every_centre_still_answers() {
+        let rules = RuleBase::uniform([(-1.0, 1.0); 4], 0.8).unwrap();
+        let mut theta = [0.0f32; 81];
+        for (i, t) in theta.iter_mut().enumerate() {
+            *t = i as f32;
+        }
+        let mut fis = Fis4x3::new(rules, theta, TypeReducer::Exact).unwrap();
+        // Literal firings underflow here...
+        let x = [40.0, -40.0, 40.0, -40.0];
+        assert!(fis
+            .rules
+            .firing(&x)
+            .unwrap()
+            .upper
+            .iter()
+            .all(|&v| v == 0.0));
+        // ...the scaled ones do not: the closest rule (sets 2,0,2,0 = index 60) dominates.
+        let r = fis.eval(&x).unwrap();
+        assert_eq!(r.y, 60.0);
+        assert_eq!(r.w[60], 1.0);
+        assert_eq!(
+            fis.eval(&[f32::NAN, 0.0, 0.0, 0.0]),
+            Err(FuzzyError::NonFiniteInput)
+        );
+        fis.theta[3] = f32::INFINITY;
+        assert_eq!(fis.eval(&[0.0; 4]), Err(FuzzyError::NonFiniteConsequent));
+    }
+
+    #[test]
+    fn fis_matches_literal_firing_where_it_does_not_underflow() {
+        let rules = RuleBase::uniform([(-1.0, 1.0), (-3.0, 3.0)], 0.8).unwrap();
+        let theta = [1.0, -2.0, 0.5, 3.0, 0.0, -1.0, 2.5, -0.5, 1.5];
+        for m in TypeReducer::ALL {
+            let mut fis = Fis2x3::new(rules, theta, m).unwrap();
+            for i in 0..50 {
+                let x = [i as f32 * 0.05 - 1.2, 2.0 - i as f32 * 0.1];
+                let r = fis.eval(&x).unwrap();
+                let f = rules.firing(&x).unwrap();
+                let q = m.reduce(&theta, &f, &mut SortOrder::new()).unwrap();
+                assert!((r.y_l - q.y_l).abs() < 1e-5 && (r.y_r - q.y_r).abs() < 1e-5);
+                for l in 0..9 {
+                    assert!((r.w[l] - q.w[l]).abs() < 1e-5);
+                }
+                assert!(r.y_l <= r.y && r.y <= r.y_r);
+            }
+        }
+    }
+
+    #[test]
+    fn type1_when_lower_scale_is_one() {
+        let rules = RuleBase::uniform([(-1.0, 1.0), (-1.0, 1.0)], 1.0).unwrap();
+        let mut theta = [0.0f32; 9];
+        for (i, t) in theta.iter_mut().enumerate() {
+            *t = (i as f32 * 0.7).sin();
+        }
+        let mut fis = Fis2x3::new(rules, theta, TypeReducer::KarnikMendel).unwrap();
+        let r = fis.eval(&[0.3, -0.6]).unwrap();
+        assert!((r.y_l - r.y_r).abs() < 1e-6);
+        assert_eq!(r.w_l, r.w_r);
+    }
+
+    #[test]
+    fn errors_display() {
+        assert_eq!(
+            FuzzyError::NoRuleFires.to_string(),
+            "no rule fires (every upper firing strength is zero)"
+        );
+    }
+}

@@ -1,0 +1,381 @@
+//! Grid rule bases and firing intervals, equations (45), (47) and (48).
+//!
+//! A [`RuleBase<INPUTS, MFS, N>`] has `MFS` interval type-2 Gaussian sets (46) per input and one
+//! rule (45) per combination of sets, `N = MFS^INPUTS` rules in all. Rule `L` (0-based) uses set
+//! `j_p` on input `p`, where `L = sum_p j_p * MFS^(INPUTS - 1 - p)`: the first input is the most
+//! significant digit, the last input varies fastest (row-major order).
+//!
+//! The firing interval of a rule is the product t-norm of its memberships, (47) for the lower
+//! and (48) for the upper bound. Each membership value is computed once per input and set
+//! (`INPUTS * MFS` calls of `expf`), and the products are built by expanding the grid one input
+//! at a time (`N + N/MFS + ...` multiplications, fewer than `2N`).
+//!
+//! # Accuracy
+//!
+//! Each firing bound is a product of `INPUTS` memberships: its relative error against f64 is at
+//! most the sum of the membership bounds of [`super::sets`] plus `(INPUTS - 1) u` for the
+//! products (`u = 2^-24`), as long as the result stays in the f32 normal range. The test
+//! `firing_accuracy` holds it.
+//!
+//! Far from every centre the products underflow (with 4 inputs, about 6.6 standard deviations
+//! from the nearest centre on every input is enough). [`RuleBase::firing_scaled`] avoids that:
+//! it divides each input's memberships by that input's largest one (in the exponent, so no
+//! underflow), which multiplies every firing by the same positive constant. The type
+//! reduction (50)-(57) is a ratio of firings, so `y_l`, `y_r` and the basis vectors do not
+//! change, and in a grid rule base the rule made of each input's closest set then fires with
+//! exactly 1: no rule base can be "all zero" for finite inputs.
+
+use super::sets::It2Gaussian;
+use super::FuzzyError;
+
+/// The firing interval `[f_lower^L, f_upper^L]` of every rule, in rule order ((47), (48)).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Firing<const N: usize> {
+    /// Lower firing strengths `f_lower^L`, (47).
+    pub lower: [f32; N],
+    /// Upper firing strengths `f_upper^L`, (48).
+    pub upper: [f32; N],
+}
+
+impl<const N: usize> Firing<N> {
+    /// A firing interval with every bound zero.
+    pub const fn zero() -> Self {
+        Self {
+            lower: [0.0; N],
+            upper: [0.0; N],
+        }
+    }
+}
+
+/// A grid of interval type-2 TSK rules (45) over `INPUTS` inputs with `MFS` Gaussian sets each:
+/// `N = MFS^INPUTS` rules, checked by the constructors.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RuleBase<const INPUTS: usize, const MFS: usize, const N: usize> {
+    sets: [[It2Gaussian; MFS]; INPUTS],
+    lower_scale: f32,
+}
+
+/// `MFS^INPUTS`, or `None` on overflow.
+const fn grid_size(inputs: usize, mfs: usize) -> Option<usize> {
+    let mut n: usize = 1;
+    let mut i = 0;
+    while i < inputs {
+        n = match n.checked_mul(mfs) {
+            Some(v) => v,
+            None => return None,
+        };
+        i += 1;
+    }
+    Some(n)
+}
+
+/// `sqrt(8 ln 2)`: a Gaussian's full width at half maximum is this many standard deviations.
+const FWHM_PER_STD: f32 = 2.354_82;
+
+impl<const INPUTS: usize, const MFS: usize, const N: usize> RuleBase<INPUTS, MFS, N> {
+    /// A rule base from explicit sets, `sets[p][j]` being set `j` of input `p`, and the height
+    /// ratio `lower_scale` of the lower membership functions (the paper's 0.8; 1 gives type 1).
+    ///
+    /// Errors: [`FuzzyError::InvalidSize`] unless `INPUTS >= 1`, `MFS >= 1` and
+    /// `N == MFS^INPUTS <= 65535`; [`FuzzyError::InvalidSet`] for a non-finite mean or a
+    /// non-positive standard deviation; [`FuzzyError::InvalidLowerScale`] unless
+    /// `0 <= lower_scale <= 1`.
+    pub fn new(sets: [[It2Gaussian; MFS]; INPUTS], lower_scale: f32) -> Result<Self, FuzzyError> {
+        if INPUTS == 0 || MFS == 0 || grid_size(INPUTS, MFS) != Some(N) || N > u16::MAX as usize {
+            return Err(FuzzyError::InvalidSize);
+        }
+        if !(0.0..=1.0).contains(&lower_scale) {
+            return Err(FuzzyError::InvalidLowerScale);
+        }
+        for input in &sets {
+            for s in input {
+                s.validate()?;
+            }
+        }
+        Ok(Self { sets, lower_scale })
+    }
+
+    /// A rule base whose `MFS` sets per input have evenly spaced means over `ranges[p] = (lo,
+    /// hi)` (the first at `lo`, the last at `hi`) and a common standard deviation chosen so that
+    /// neighbouring upper MFs cross at 1/2: `std = spacing / sqrt(8 ln 2)`. With `MFS == 1` the
+    /// single set sits at the middle of the range with `std = (hi - lo) / sqrt(8 ln 2)`.
+    ///
+    /// The paper only says "three type-2 MFs per input"; this is our documented choice.
+    ///
+    /// Errors: as [`Self::new`], and [`FuzzyError::InvalidSet`] unless `lo < hi`, both finite.
+    pub fn uniform(ranges: [(f32, f32); INPUTS], lower_scale: f32) -> Result<Self, FuzzyError> {
+        let mut sets = [[It2Gaussian::new(0.0, 1.0); MFS]; INPUTS];
+        for (p, &(lo, hi)) in ranges.iter().enumerate() {
+            if !(lo.is_finite() && hi.is_finite() && lo < hi && (hi - lo).is_finite()) {
+                return Err(FuzzyError::InvalidSet);
+            }
+            if MFS == 1 {
+                sets[p][0] = It2Gaussian::new(0.5 * lo + 0.5 * hi, (hi - lo) / FWHM_PER_STD);
+            } else {
+                let spacing = (hi - lo) / (MFS - 1) as f32;
+                let std = spacing / FWHM_PER_STD;
+                for (j, s) in sets[p].iter_mut().enumerate() {
+                    let mean = if j + 1 == MFS {
+                        hi
+                    } else {
+                        lo + spacing * j as f32
+                    };
+                    *s = It2Gaussian::new(mean, std);
+                }
+            }
+        }
+        Self::new(sets, lower_scale)
+    }
+
+    /// The sets, `sets()[p][j]` being set `j` of input `p`.
+    pub fn sets(&self) -> &[[It2Gaussian; MFS]; INPUTS] {
+        &self.sets
+    }
+
+    /// The height ratio of the lower membership functions, (46).
+    pub fn lower_scale(&self) -> f32 {
+        self.lower_scale
+    }
+
+    /// The set indices `j_p` of rule `rule` (0-based), in input order.
+    pub fn rule_sets(&self, rule: usize) -> [usize; INPUTS] {
+        let mut digits = [0usize; INPUTS];
+        let mut r = rule;
+        for d in digits.iter_mut().rev() {
+            *d = r % MFS;
+            r /= MFS;
+        }
+        digits
+    }
+
+    /// The firing intervals (47)-(48) of every rule at the crisp input `x` (singleton
+    /// fuzzification, product t-norm), exactly as the paper writes them. Far from every centre
+    /// they underflow to zero; see [`Self::firing_scaled`].
+    ///
+    /// Errors: [`FuzzyError::NonFiniteInput`] if any input is NaN or infinite.
+    pub fn firing(&self, x: &[f32; INPUTS]) -> Result<Firing<N>, FuzzyError> {
+        check_inputs(x)?;
+        let mut mu = [[0.0f32; MFS]; INPUTS];
+        for ((row, sets), &xp) in mu.iter_mut().zip(&self.sets).zip(x) {
+            for (m, s) in row.iter_mut().zip(sets) {
+                *m = s.upper(xp);
+            }
+        }
+        Ok(self.grid_products(&mu))
+    }
+
+    /// The firing intervals (47)-(48) multiplied by one positive constant, `1 / prod_p max_j
+    /// mu_upper_pj(x_p)`, computed without underflow: the largest upper firing is exactly 1.
+    /// The type reduction (50)-(57) gives the same `y_l`, `y_r`, `W` for both (it is a ratio),
+    /// so this is what [`super::Fis::eval`] uses.
+    ///
+    /// Errors: [`FuzzyError::NonFiniteInput`] if any input is NaN or infinite.
+    pub fn firing_scaled(&self, x: &[f32; INPUTS]) -> Result<Firing<N>, FuzzyError> {
+        check_inputs(x)?;
+        let mut mu = [[0.0f32; MFS]; INPUTS];
+        for ((row, sets), &xp) in mu.iter_mut().zip(&self.sets).zip(x) {
+            let mut amax = f32::NEG_INFINITY;
+            for (m, s) in row.iter_mut().zip(sets) {
+                let a = s.log_upper(xp);
+                *m = a;
+                amax = amax.max(a);
+            }
+            if !amax.is_finite() {
+                // |x - m| / std overflowed for every set: the input is out of any sane range.
+                return Err(FuzzyError::NonFiniteInput);
+            }
+            for m in row.iter_mut() {
+                *m = libm::expf(*m - amax);
+            }
+        }
+        Ok(self.grid_products(&mu))
+    }
+
+    /// Expands the per-input upper memberships into the rule products (48), and the lower
+    /// memberships `lower_scale * mu` into (47).
+    fn grid_products(&self, mu: &[[f32; MFS]; INPUTS]) -> Firing<N> {
+        let mut f = Firing::<N>::zero();
+        expand(&mut f.upper, mu, 1.0);
+        expand(&mut f.lower, mu, self.lower_scale);
+        f
+    }
+}
+
+fn check_inputs(x: &[f32]) -> Result<(), FuzzyError> {
+    if x.iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(FuzzyError::NonFiniteInput)
+    }
+}
+
+/// In-place grid expansion: `out[L] = prod_p (scale * mu[p][j_p(L)])`, first input most
+/// significant. Processing input `p` turns the `count` products of inputs `0..p` into
+/// `count * MFS` products; writing from the back never overwrites a product still to be read.
+fn expand<const INPUTS: usize, const MFS: usize>(
+    out: &mut [f32],
+    mu: &[[f32; MFS]; INPUTS],
+    scale: f32,
+) {
+    if out.is_empty() {
+        return;
+    }
+    out[0] = 1.0;
+    let mut count = 1usize;
+    for row in mu {
+        for i in (0..count).rev() {
+            let base = out[i];
+            for j in (0..MFS).rev() {
+                out[i * MFS + j] = base * (scale * row[j]);
+            }
+        }
+        count *= MFS;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const U: f64 = 1.0 / 16_777_216.0;
+
+    fn rb2() -> RuleBase<2, 3, 9> {
+        RuleBase::uniform([(-1.0, 1.0), (-2.0, 2.0)], 0.8).unwrap()
+    }
+
+    #[test]
+    fn size_is_checked() {
+        let s = [[It2Gaussian::new(0.0, 1.0); 3]; 2];
+        assert_eq!(
+            RuleBase::<2, 3, 8>::new(s, 0.8),
+            Err(FuzzyError::InvalidSize)
+        );
+        assert!(RuleBase::<2, 3, 9>::new(s, 0.8).is_ok());
+        assert_eq!(
+            RuleBase::<2, 3, 9>::new(s, 1.5),
+            Err(FuzzyError::InvalidLowerScale)
+        );
+        assert_eq!(
+            RuleBase::<2, 3, 9>::new(s, f32::NAN),
+            Err(FuzzyError::InvalidLowerScale)
+        );
+        assert_eq!(
+            RuleBase::<2, 3, 9>::uniform([(1.0, 1.0), (0.0, 1.0)], 0.8),
+            Err(FuzzyError::InvalidSet)
+        );
+    }
+
+    #[test]
+    fn uniform_sets_cross_at_half() {
+        let rb = rb2();
+        let s = rb.sets();
+        assert_eq!(s[0][0].mean, -1.0);
+        assert_eq!(s[0][1].mean, 0.0);
+        assert_eq!(s[0][2].mean, 1.0);
+        assert_eq!(s[1][2].mean, 2.0);
+        let mid = s[0][0].upper(-0.5);
+        assert!((mid - 0.5).abs() < 1e-6, "{mid}");
+        assert!((s[0][1].upper(-0.5) - 0.5).abs() < 1e-6);
+    }
+
+    #[test]
+    fn firing_matches_rule_by_rule_products() {
+        let rb =
+            RuleBase::<3, 3, 27>::uniform([(-1.0, 1.0), (0.0, 4.0), (-5.0, -1.0)], 0.8).unwrap();
+        let x = [0.3, 2.7, -4.1];
+        let f = rb.firing(&x).unwrap();
+        for l in 0..27 {
+            let js = rb.rule_sets(l);
+            let mut up = 1.0f64;
+            for p in 0..3 {
+                let s = rb.sets()[p][js[p]];
+                let d = (x[p] as f64 - s.mean as f64) / s.std as f64;
+                up *= (-0.5 * d * d).exp();
+            }
+            let lo = 0.8f64.powi(3) * up;
+            assert!(
+                ((f.upper[l] as f64) - up).abs() <= 40.0 * U * up,
+                "rule {l}"
+            );
+            assert!(
+                ((f.lower[l] as f64) - lo).abs() <= 40.0 * U * up,
+                "rule {l}"
+            );
+            assert!(f.lower[l] <= f.upper[l]);
+        }
+        // Rule order: the last input varies fastest.
+        assert_eq!(rb.rule_sets(1), [0, 0, 1]);
+        assert_eq!(rb.rule_sets(3), [0, 1, 0]);
+        assert_eq!(rb.rule_sets(26), [2, 2, 2]);
+    }
+
+    #[test]
+    fn firing_accuracy() {
+        // Bound: sum over inputs of (1 + 4 a_p) 2u, plus (INPUTS - 1) u for the products,
+        // plus the lower-scale rounding(s).
+        let rb = RuleBase::<4, 3, 81>::uniform([(-1.0, 1.0); 4], 0.8).unwrap();
+        for k in 0..200 {
+            let t = k as f32 * 0.037;
+            let x = [
+                libm::sinf(t) * 1.3,
+                libm::cosf(1.7 * t),
+                t * 0.01 - 1.0,
+                0.2,
+            ];
+            let f = rb.firing(&x).unwrap();
+            for l in 0..81 {
+                let js = rb.rule_sets(l);
+                let mut up = 1.0f64;
+                let mut bound = 3.0 * U;
+                for p in 0..4 {
+                    let s = rb.sets()[p][js[p]];
+                    let d = (x[p] as f64 - s.mean as f64) / s.std as f64;
+                    let a = 0.5 * d * d;
+                    up *= (-a).exp();
+                    bound += (1.0 + 4.0 * a) * 2.0 * U;
+                }
+                let lo = 0.8f64.powi(4) * up;
+                assert!(((f.upper[l] as f64) - up).abs() <= bound * up);
+                assert!(((f.lower[l] as f64) - lo).abs() <= (bound + 5.0 * U) * lo);
+            }
+        }
+    }
+
+    #[test]
+    fn scaled_firing_is_a_constant_multiple() {
+        let rb = rb2();
+        let x = [0.4, -1.1];
+        let f = rb.firing(&x).unwrap();
+        let g = rb.firing_scaled(&x).unwrap();
+        let gmax = g.upper.iter().fold(0.0f32, |a, &b| a.max(b));
+        assert_eq!(gmax, 1.0);
+        let c = f.upper[0] / g.upper[0];
+        for l in 0..9 {
+            assert!((f.upper[l] - c * g.upper[l]).abs() <= 1e-6 * f.upper[l].max(1e-30));
+            assert!((f.lower[l] - c * g.lower[l]).abs() <= 1e-6 * f.lower[l].max(1e-30));
+        }
+        // Far away: the literal firing underflows, the scaled one does not.
+        let far = [1e3, -1e3];
+        assert!(rb.firing(&far).unwrap().upper.iter().all(|&v| v == 0.0));
+        let g = rb.firing_scaled(&far).unwrap();
+        assert_eq!(g.upper[6], 1.0); // sets (2, 0): closest on both inputs
+    }
+
+    #[test]
+    fn non_finite_inputs_are_rejected() {
+        let rb = rb2();
+        assert_eq!(rb.firing(&[f32::NAN, 0.0]), Err(FuzzyError::NonFiniteInput));
+        assert_eq!(
+            rb.firing(&[0.0, f32::INFINITY]),
+            Err(FuzzyError::NonFiniteInput)
+        );
+        assert_eq!(
+            rb.firing_scaled(&[f32::NEG_INFINITY, 0.0]),
+            Err(FuzzyError::NonFiniteInput)
+        );
+        assert_eq!(
+            rb.firing_scaled(&[f32::MAX, 0.0]),
+            Err(FuzzyError::NonFiniteInput)
+        );
+    }
+}
