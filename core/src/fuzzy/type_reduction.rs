@@ -15,15 +15,28 @@
 //!
 //! - [`TypeReducer::KarnikMendel`]: the paper's listing. Start from `f = (f_lower + f_upper)/2`,
 //!   locate `k` with `theta^k <= y' <= theta^(k+1)`, recompute `y''` with the switch at `k`, stop
-//!   when `y'' == y'` (or `k` repeats), else iterate. At most `N + 2` passes.
+//!   when `y'' == y'` (or `k` repeats, which gives the same `y''`), else iterate. At most
+//!   `N + 2` passes (it converges in at most `N` in exact arithmetic; the cap also stops a
+//!   rounding cycle).
 //! - [`TypeReducer::EnhancedKarnikMendel`]: Wu & Mendel (2009): start at `k = round(N/2.4)`
 //!   (`y_l`) and `round(N/1.7)` (`y_r`), update the sums incrementally with only the rules
-//!   between the old and the new switch. The incremental sums drift in f32, so when it stops
-//!   one KM pass on fresh sums confirms the switch (and continues if it moved). At most `N + 2`
-//!   passes in all.
+//!   between the old and the new switch. The incremental sums drift in f32, so when it stops,
+//!   KM passes on fresh sums confirm the switch (and continue if it moved).
 //! - [`TypeReducer::Exact`]: evaluates every switch point `1..N-1` with prefix and suffix sums:
 //!   `N - 1` divisions for each endpoint, the same operation count for every input of a size.
 //!   What a worst-case execution time budget wants.
+//!
+//! Two f32 safeguards, found by the property tests, complete both iterative methods (the paper
+//! is silent; in exact arithmetic they never change the answer):
+//!
+//! - when `y'` equals one or more consequents exactly, "locate `k`" is ambiguous across that
+//!   block of ties; both ends are evaluated and the better one taken;
+//! - at the end, a neighbour check moves `k` to `k - 1` or `k + 1` while that is strictly
+//!   better (firings spanning 20 decades can put a rounded `y'` on the wrong side of `theta^k`,
+//!   a false fixed point).
+//!
+//! `iterations` counts ratio evaluations of both end points: at most `2 (2 (N + 2) + 2)` for
+//! KM and `2 (3 (N + 2) + 2)` for EKM; typically 4-8 for KM at `N = 9`.
 //!
 //! All three end the same way: the result (`y_l`, `y_r`, `W_l`, `W_r`) is computed from the
 //! switch points by one direct pass ([`Reduction`]), so when they agree on `k_l`, `k_r` the
@@ -488,18 +501,18 @@ fn reduce_core(
         let up = &s.up[..m];
         match method {
             TypeReducer::Exact => {
-                let kl = exact_switch(th, up, lo, &mut s.a[..m], &mut s.b[..m], false);
-                let kr = exact_switch(th, lo, up, &mut s.a[..m], &mut s.b[..m], true);
+                let kl = exact_switch(th, up, lo, &mut s.a[..m], &mut s.b[..m], Side::Left);
+                let kr = exact_switch(th, lo, up, &mut s.a[..m], &mut s.b[..m], Side::Right);
                 (kl, kr, 0)
             }
             TypeReducer::KarnikMendel => {
-                let (kl, il) = km_switch(th, up, lo, false);
-                let (kr, ir) = km_switch(th, lo, up, true);
+                let (kl, il) = km_switch(th, up, lo, Side::Left);
+                let (kr, ir) = km_switch(th, lo, up, Side::Right);
                 (kl, kr, il + ir)
             }
             TypeReducer::EnhancedKarnikMendel => {
-                let (kl, il) = ekm_switch(th, up, lo, false);
-                let (kr, ir) = ekm_switch(th, lo, up, true);
+                let (kl, il) = ekm_switch(th, up, lo, Side::Left);
+                let (kr, ir) = ekm_switch(th, lo, up, Side::Right);
                 (kl, kr, il + ir)
             }
         }
@@ -578,22 +591,102 @@ fn basis(th: &[f32], first: &[f32], second: &[f32], idx: &[u16], k: usize, w: &m
     num / den
 }
 
-/// `k` in `1..=M-1` with `th[k-1] <= y <= th[k]` (the paper's step 2, 1-based `k`): the
-/// number of consequents `<= y`, clamped.
+/// `k` in `1..=M-1` with `th[k-1] <= y <= th[k]` (the paper's step 2, 1-based `k`), clamped.
+///
+/// When `y` equals some consequents exactly, the paper's condition holds for every `k` across
+/// that block of ties. In exact arithmetic the rules with `theta == y` are neutral, but in f32
+/// `y` often equals `theta^k` only by rounding, and which way is right then depends on digits
+/// f32 does not have (the property tests found both directions). So both ends of the block are
+/// evaluated on fresh sums and the better one is taken (each evaluation counts as a pass).
 #[inline]
-fn locate(th: &[f32], y: f32) -> usize {
-    th.partition_point(|&t| t <= y).clamp(1, th.len() - 1)
+fn locate(
+    th: &[f32],
+    first: &[f32],
+    second: &[f32],
+    y: f32,
+    side: Side,
+    passes: &mut u32,
+) -> usize {
+    let m = th.len();
+    let k_lo = th.partition_point(|&t| t < y).clamp(1, m - 1);
+    let k_hi = th.partition_point(|&t| t <= y).clamp(1, m - 1);
+    if k_lo == k_hi {
+        return k_lo;
+    }
+    let y_lo = ratio(th, first, second, k_lo);
+    let y_hi = ratio(th, first, second, k_hi);
+    *passes += 2;
+    if side.better(y_hi, y_lo) {
+        k_hi
+    } else {
+        k_lo
+    }
+}
+
+/// Which end point a search is for.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Side {
+    /// `y_l`: minimise; the first `k` rules take the upper firing.
+    Left,
+    /// `y_r`: maximise; the first `k` rules take the lower firing.
+    Right,
+}
+
+impl Side {
+    #[inline]
+    fn better(self, a: f32, b: f32) -> bool {
+        match self {
+            Side::Left => a < b,
+            Side::Right => a > b,
+        }
+    }
+}
+
+/// Final neighbour check of the iterative methods: while `k - 1` or `k + 1` gives a strictly
+/// better ratio (f32 rounding can make `y(k)` land exactly on `theta^k`, a false fixed point
+/// when the firings span many decades), move there. `y(k)` is unimodal in `k`, so this ends at
+/// the optimum; bounded by `cap` passes.
+fn polish(
+    th: &[f32],
+    first: &[f32],
+    second: &[f32],
+    mut k: usize,
+    side: Side,
+    passes: &mut u32,
+    cap: u32,
+) -> usize {
+    let m = th.len();
+    let mut y = ratio(th, first, second, k);
+    while *passes < cap {
+        let mut moved = false;
+        for cand in [k.wrapping_sub(1), k + 1] {
+            if (1..m).contains(&cand) {
+                let yc = ratio(th, first, second, cand);
+                *passes += 1;
+                if side.better(yc, y) {
+                    y = yc;
+                    k = cand;
+                    moved = true;
+                    break;
+                }
+            }
+        }
+        if !moved {
+            break;
+        }
+    }
+    k
 }
 
 /// Every switch point `k in 1..M-1` by prefix sums of `first` and suffix sums of `second`:
-/// returns the maximising (`maximise`) or minimising `k`, first one on ties.
+/// returns the minimising (`y_l`) or maximising (`y_r`) `k`, first one on ties.
 fn exact_switch(
     th: &[f32],
     first: &[f32],
     second: &[f32],
     a: &mut [f32],
     b: &mut [f32],
-    maximise: bool,
+    side: Side,
 ) -> usize {
     let m = th.len();
     // a[i] = sum_{j>=i} second_j th_j, b[i] = sum_{j>=i} second_j.
@@ -608,17 +701,15 @@ fn exact_switch(
     let mut pa = 0.0f32;
     let mut pb = 0.0f32;
     let mut best_k = 1usize;
-    let mut best = if maximise {
-        f32::NEG_INFINITY
-    } else {
-        f32::INFINITY
+    let mut best = match side {
+        Side::Left => f32::INFINITY,
+        Side::Right => f32::NEG_INFINITY,
     };
     for k in 1..m {
         pa += first[k - 1] * th[k - 1];
         pb += first[k - 1];
         let y = (pa + a[k]) / (pb + b[k]);
-        let better = if maximise { y > best } else { y < best };
-        if better {
+        if side.better(y, best) {
             best = y;
             best_k = k;
         }
@@ -626,8 +717,9 @@ fn exact_switch(
     best_k
 }
 
-/// The paper's KM listing for one end point: returns the switch and the number of passes.
-fn km_switch(th: &[f32], first: &[f32], second: &[f32], _maximise: bool) -> (usize, u32) {
+/// The paper's KM listing for one end point, then the neighbour check ([`polish`]): returns
+/// the switch and the number of ratio evaluations.
+fn km_switch(th: &[f32], first: &[f32], second: &[f32], side: Side) -> (usize, u32) {
     let m = th.len();
     // Step 1: mid-point firings.
     let mut num = 0.0f32;
@@ -639,15 +731,16 @@ fn km_switch(th: &[f32], first: &[f32], second: &[f32], _maximise: bool) -> (usi
     }
     let mut y1 = num / den;
     let mut k_prev = usize::MAX;
-    let mut k = locate(th, y1);
     let cap = m as u32 + 2;
     let mut passes = 0u32;
+    let mut k = 1;
     while passes < cap {
-        // Steps 2-3.
-        k = locate(th, y1);
+        // Step 2.
+        k = locate(th, first, second, y1, side, &mut passes);
         if k == k_prev {
-            break; // same switch, same y'': y'' == y' on the next comparison
+            break; // same switch, so y'' == y' (step 4)
         }
+        // Step 3.
         let y2 = ratio(th, first, second, k);
         passes += 1;
         // Step 4.
@@ -658,20 +751,22 @@ fn km_switch(th: &[f32], first: &[f32], second: &[f32], _maximise: bool) -> (usi
         y1 = y2;
         k_prev = k;
     }
+    let k = polish(th, first, second, k, side, &mut passes, 2 * cap);
     (k, passes)
 }
 
-/// Enhanced KM (Wu & Mendel 2009) for one end point; the sums are updated incrementally and
-/// the final switch is confirmed by KM passes on fresh sums.
-fn ekm_switch(th: &[f32], first: &[f32], second: &[f32], maximise: bool) -> (usize, u32) {
+/// Enhanced KM (Wu & Mendel 2009) for one end point. The sums are updated incrementally, which
+/// drifts in f32, so the final switch is confirmed by KM passes on fresh sums and the
+/// neighbour check ([`polish`]). Returns the switch and the number of passes.
+fn ekm_switch(th: &[f32], first: &[f32], second: &[f32], side: Side) -> (usize, u32) {
     let m = th.len();
     // Step 1: k = round(M / 2.4) for y_l, round(M / 1.7) for y_r.
-    let start = if maximise {
-        m as f32 / 1.7
-    } else {
-        m as f32 / 2.4
+    let start = match side {
+        Side::Left => m as f32 / 2.4,
+        Side::Right => m as f32 / 1.7,
     };
     let mut k = (libm::roundf(start) as usize).clamp(1, m - 1);
+    // Step 2: a, b with the switch at k.
     let mut a = 0.0f32;
     let mut b = 0.0f32;
     for i in 0..m {
@@ -684,13 +779,14 @@ fn ekm_switch(th: &[f32], first: &[f32], second: &[f32], maximise: bool) -> (usi
     let mut y = a / b;
     while passes < cap {
         // Step 3: locate.
-        let k2 = locate(th, y);
+        let k2 = locate(th, first, second, y, side, &mut passes);
         passes += 1;
+        // Step 4.
         if k2 == k {
             break;
         }
-        // Step 5: move the switch from k to k2, adding (first - second) for rules that move to
-        // `first` and subtracting it for those that move back to `second`.
+        // Step 5: move the switch from k to k2: rules k..k2 change from `second` to `first`
+        // (or back), so only their differences enter the sums.
         if k2 > k {
             for i in k..k2 {
                 let d = first[i] - second[i];
@@ -704,22 +800,24 @@ fn ekm_switch(th: &[f32], first: &[f32], second: &[f32], maximise: bool) -> (usi
                 b -= d;
             }
         }
+        // Step 6.
         k = k2;
         y = a / b;
         if b <= 0.0 || !y.is_finite() {
             break; // drifted sums; the confirmation below recomputes from scratch
         }
     }
-    // Confirmation on fresh sums (KM passes from k).
+    // Confirmation on fresh sums (KM passes from k), then the neighbour check.
     while passes < 2 * cap {
         let y2 = ratio(th, first, second, k);
-        let k2 = locate(th, y2);
+        let k2 = locate(th, first, second, y2, side, &mut passes);
         passes += 1;
         if k2 == k {
             break;
         }
         k = k2;
     }
+    let k = polish(th, first, second, k, side, &mut passes, 3 * cap);
     (k, passes)
 }
 
@@ -907,5 +1005,163 @@ mod tests {
             TypeReducer::Exact.reduce_slice(&big, &big, &big, &mut o, &mut w, &mut w2),
             Err(FuzzyError::InvalidSize)
         );
+    }
+
+    mod props {
+        use super::super::*;
+        use super::brute;
+        use proptest::prelude::*;
+
+        const U: f64 = 1.0 / 16_777_216.0;
+
+        /// A random system: sizes 1..=120, consequents with ties and wide ranges, firings with
+        /// zeros, type-1 rules (lower == upper) and magnitudes over 25 decades.
+        fn system() -> impl Strategy<Value = (Vec<f32>, Vec<f32>, Vec<f32>)> {
+            (1usize..=120, 0u8..4, 0u8..4).prop_flat_map(|(n, tkind, fkind)| {
+                let theta = prop::collection::vec(
+                    match tkind {
+                        0 => (-5i32..=5).prop_map(|v| v as f32).boxed(), // many ties
+                        1 => (-1e6f32..1e6).boxed(),
+                        2 => (-1.0f32..1.0).boxed(),
+                        _ => (-30.0f32..30.0, -1.0f32..1.0)
+                            .prop_map(|(e, s)| s * libm::powf(10.0, e))
+                            .boxed(),
+                    },
+                    n,
+                );
+                let fir = prop::collection::vec(
+                    (0.0f32..1.0, 0.0f32..1.0, 0u8..10, -25.0f32..0.0).prop_map(
+                        move |(u, r, z, e)| {
+                            let up = match fkind {
+                                0 => u,
+                                1 => u * libm::powf(10.0, e),
+                                _ => {
+                                    if z < 3 {
+                                        0.0
+                                    } else {
+                                        u
+                                    }
+                                }
+                            };
+                            let lo = match z {
+                                0..=1 => 0.0,
+                                2 => up,
+                                _ => up * r,
+                            };
+                            (lo.min(up), up)
+                        },
+                    ),
+                    n,
+                );
+                (theta, fir).prop_map(|(t, f)| {
+                    let (lo, up): (Vec<f32>, Vec<f32>) = f.into_iter().unzip();
+                    (t, lo, up)
+                })
+            })
+        }
+
+        proptest! {
+            #![proptest_config(ProptestConfig::with_cases(std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(3000)))]
+
+            #[test]
+            fn all_methods_match_brute_force((theta, lo, up) in system()) {
+                let n = theta.len();
+                let fires = up.iter().any(|&u| u > 0.0);
+                let mut o = DynSortOrder::new();
+                let mut wl = vec![0.0f32; n];
+                let mut wr = vec![0.0f32; n];
+                let tmax = theta.iter().fold(0.0f64, |a, &t| a.max((t as f64).abs()));
+                let bound = (6.0 * n as f64 + 3.0) * U * tmax;
+                let mut got = Vec::new();
+                for m in TypeReducer::ALL {
+                    let r = m.reduce_slice(&theta, &lo, &up, &mut o, &mut wl, &mut wr);
+                    if !fires {
+                        prop_assert_eq!(r, Err(FuzzyError::NoRuleFires));
+                        continue;
+                    }
+                    let r = r.unwrap();
+                    let (bl, br) = brute(&theta, &lo, &up);
+                    prop_assert!((r.y_l as f64 - bl).abs() <= bound,
+                        "{:?} y_l {} vs {} (bound {:e})", m, r.y_l, bl, bound);
+                    prop_assert!((r.y_r as f64 - br).abs() <= bound,
+                        "{:?} y_r {} vs {} (bound {:e})", m, r.y_r, br, bound);
+                    prop_assert!(r.y_l <= r.y_r);
+                    prop_assert!(r.k_l <= n && r.k_r <= n);
+                    // Basis vectors: sum 1, reproduce the end points, zero where nothing fires.
+                    let wb = (n as f64 + 2.0) * U;
+                    let sl: f64 = wl.iter().map(|&w| w as f64).sum();
+                    let sr: f64 = wr.iter().map(|&w| w as f64).sum();
+                    prop_assert!((sl - 1.0).abs() <= wb && (sr - 1.0).abs() <= wb);
+                    let dl: f64 = wl.iter().zip(&theta).map(|(&w, &t)| w as f64 * t as f64).sum();
+                    let dr: f64 = wr.iter().zip(&theta).map(|(&w, &t)| w as f64 * t as f64).sum();
+                    prop_assert!((dl - r.y_l as f64).abs() <= bound);
+                    prop_assert!((dr - r.y_r as f64).abs() <= bound);
+                    for i in 0..n {
+                        if up[i] == 0.0 {
+                            prop_assert!(wl[i] == 0.0 && wr[i] == 0.0);
+                        }
+                        prop_assert!(wl[i] >= 0.0 && wr[i] >= 0.0);
+                    }
+                    if m != TypeReducer::Exact {
+                        prop_assert!(r.iterations <= 6 * (n as u32 + 2) + 4);
+                    }
+                    got.push(r);
+                }
+                if got.len() == 3 {
+                    for r in &got[..2] {
+                        prop_assert!((r.y_l - got[2].y_l).abs() as f64 <= 2.0 * bound);
+                        prop_assert!((r.y_r - got[2].y_r).abs() as f64 <= 2.0 * bound);
+                    }
+                }
+            }
+
+            #[test]
+            fn switch_points_are_the_optimum_over_every_vertex(
+                theta in prop::collection::vec(-3i32..=3, 1..=9),
+                f in prop::collection::vec((0.0f64..1.0, 0.0f64..1.0), 9),
+            ) {
+                // The switch-point form of (50)-(51) is the optimum over all 2^N choices of
+                // lower/upper firing (f64, small N): checks the brute force itself.
+                let n = theta.len();
+                let th: Vec<f32> = theta.iter().map(|&t| t as f32).collect();
+                let up: Vec<f32> = f[..n].iter().map(|p| p.0 as f32).collect();
+                let lo: Vec<f32> = f[..n].iter().map(|p| (p.0 * p.1) as f32).collect();
+                let (bl, br) = brute(&th, &lo, &up);
+                let mut vl = f64::INFINITY;
+                let mut vr = f64::NEG_INFINITY;
+                for mask in 0u32..(1 << n) {
+                    let (mut num, mut den) = (0.0f64, 0.0f64);
+                    for i in 0..n {
+                        let w = if mask >> i & 1 == 1 { up[i] } else { lo[i] } as f64;
+                        num += w * th[i] as f64;
+                        den += w;
+                    }
+                    if den > 0.0 {
+                        vl = vl.min(num / den);
+                        vr = vr.max(num / den);
+                    }
+                }
+                prop_assert!((vl - bl).abs() < 1e-12 && (vr - br).abs() < 1e-12);
+            }
+
+            #[test]
+            fn sort_repair_gives_the_sorted_order(
+                a in prop::collection::vec(-100i32..100, 1..80),
+                b in prop::collection::vec(-100i32..100, 80),
+            ) {
+                let n = a.len();
+                let ta: Vec<f32> = a.iter().map(|&v| v as f32).collect();
+                let tb: Vec<f32> = b[..n].iter().map(|&v| v as f32).collect();
+                let mut perm: Vec<u16> = (0..n as u16).collect();
+                insertion_sort(&mut perm, &ta);
+                insertion_sort(&mut perm, &tb);
+                for w in perm.windows(2) {
+                    prop_assert!(tb[w[0] as usize] <= tb[w[1] as usize]);
+                }
+                let mut seen = perm.clone();
+                seen.sort();
+                prop_assert_eq!(seen, (0..n as u16).collect::<Vec<_>>());
+            }
+        }
     }
 }
