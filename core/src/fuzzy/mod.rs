@@ -28,8 +28,8 @@ mod rule_base;
 mod sets;
 mod type_reduction;
 
-pub use rule_base::{Firing, RuleBase};
-pub use sets::It2Gaussian;
+pub use rule_base::{grid_firing, Firing, RuleBase};
+pub use sets::{uniform_partition, It2Gaussian};
 pub use type_reduction::{
     DynSortOrder, Reduction, ReductionSummary, SortOrder, TypeReducer, MAX_DYN_RULES,
 };

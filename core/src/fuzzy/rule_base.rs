@@ -25,7 +25,7 @@
 //! change, and in a grid rule base the rule made of each input's closest set then fires with
 //! exactly 1: no rule base can be "all zero" for finite inputs.
 
-use super::sets::It2Gaussian;
+use super::sets::{uniform_partition, It2Gaussian};
 use super::FuzzyError;
 
 /// The firing interval `[f_lower^L, f_upper^L]` of every rule, in rule order ((47), (48)).
@@ -69,9 +69,6 @@ const fn grid_size(inputs: usize, mfs: usize) -> Option<usize> {
     Some(n)
 }
 
-/// `sqrt(8 ln 2)`: a Gaussian's full width at half maximum is this many standard deviations.
-const FWHM_PER_STD: f32 = 2.354_82;
-
 impl<const INPUTS: usize, const MFS: usize, const N: usize> RuleBase<INPUTS, MFS, N> {
     /// A rule base from explicit sets, `sets[p][j]` being set `j` of input `p`, and the height
     /// ratio `lower_scale` of the lower membership functions (the paper's 0.8; 1 gives type 1).
@@ -105,24 +102,8 @@ impl<const INPUTS: usize, const MFS: usize, const N: usize> RuleBase<INPUTS, MFS
     /// Errors: as [`Self::new`], and [`FuzzyError::InvalidSet`] unless `lo < hi`, both finite.
     pub fn uniform(ranges: [(f32, f32); INPUTS], lower_scale: f32) -> Result<Self, FuzzyError> {
         let mut sets = [[It2Gaussian::new(0.0, 1.0); MFS]; INPUTS];
-        for (p, &(lo, hi)) in ranges.iter().enumerate() {
-            if !(lo.is_finite() && hi.is_finite() && lo < hi && (hi - lo).is_finite()) {
-                return Err(FuzzyError::InvalidSet);
-            }
-            if MFS == 1 {
-                sets[p][0] = It2Gaussian::new(0.5 * lo + 0.5 * hi, (hi - lo) / FWHM_PER_STD);
-            } else {
-                let spacing = (hi - lo) / (MFS - 1) as f32;
-                let std = spacing / FWHM_PER_STD;
-                for (j, s) in sets[p].iter_mut().enumerate() {
-                    let mean = if j + 1 == MFS {
-                        hi
-                    } else {
-                        lo + spacing * j as f32
-                    };
-                    *s = It2Gaussian::new(mean, std);
-                }
-            }
+        for (row, &(lo, hi)) in sets.iter_mut().zip(&ranges) {
+            uniform_partition(lo, hi, row)?;
         }
         Self::new(sets, lower_scale)
     }
@@ -195,8 +176,8 @@ impl<const INPUTS: usize, const MFS: usize, const N: usize> RuleBase<INPUTS, MFS
     /// memberships `lower_scale * mu` into (47).
     fn grid_products(&self, mu: &[[f32; MFS]; INPUTS]) -> Firing<N> {
         let mut f = Firing::<N>::zero();
-        expand(&mut f.upper, mu, 1.0);
-        expand(&mut f.lower, mu, self.lower_scale);
+        expand(&mut f.upper, mu.as_flattened(), MFS, 1.0);
+        expand(&mut f.lower, mu.as_flattened(), MFS, self.lower_scale);
         f
     }
 }
@@ -209,28 +190,86 @@ fn check_inputs(x: &[f32]) -> Result<(), FuzzyError> {
     }
 }
 
-/// In-place grid expansion: `out[L] = prod_p (scale * mu[p][j_p(L)])`, first input most
+/// In-place grid expansion: `out[L] = prod_p (scale * mu[p * mfs + j_p(L)])`, first input most
 /// significant. Processing input `p` turns the `count` products of inputs `0..p` into
-/// `count * MFS` products; writing from the back never overwrites a product still to be read.
-fn expand<const INPUTS: usize, const MFS: usize>(
-    out: &mut [f32],
-    mu: &[[f32; MFS]; INPUTS],
-    scale: f32,
-) {
-    if out.is_empty() {
+/// `count * mfs` products; writing from the back never overwrites a product still to be read.
+fn expand(out: &mut [f32], mu: &[f32], mfs: usize, scale: f32) {
+    if out.is_empty() || mfs == 0 {
         return;
     }
     out[0] = 1.0;
     let mut count = 1usize;
-    for row in mu {
+    for row in mu.chunks_exact(mfs) {
         for i in (0..count).rev() {
             let base = out[i];
-            for j in (0..MFS).rev() {
-                out[i * MFS + j] = base * (scale * row[j]);
+            for j in (0..mfs).rev() {
+                out[i * mfs + j] = base * (scale * row[j]);
             }
         }
-        count *= MFS;
+        count *= mfs;
     }
+}
+
+/// Firing intervals of a grid rule base whose size is known only at run time (the command
+/// line): `x.len()` inputs, `mfs` sets per input, `sets[p * mfs + j]` being set `j` of input
+/// `p`, and `lower.len() == upper.len() == mfs^x.len() <= 256` rules, in the rule order of
+/// [`RuleBase`]. With `scaled`, as [`RuleBase::firing_scaled`], else as [`RuleBase::firing`];
+/// the same arithmetic, so the same bits.
+///
+/// Errors: [`FuzzyError::InvalidSize`], [`FuzzyError::InvalidSet`],
+/// [`FuzzyError::InvalidLowerScale`], [`FuzzyError::NonFiniteInput`].
+pub fn grid_firing(
+    sets: &[It2Gaussian],
+    mfs: usize,
+    lower_scale: f32,
+    x: &[f32],
+    scaled: bool,
+    lower: &mut [f32],
+    upper: &mut [f32],
+) -> Result<(), FuzzyError> {
+    const MAX: usize = super::MAX_DYN_RULES;
+    let inputs = x.len();
+    if inputs == 0
+        || mfs == 0
+        || sets.len() != inputs * mfs
+        || sets.len() > MAX
+        || grid_size(inputs, mfs) != Some(upper.len())
+        || upper.len() > MAX
+        || lower.len() != upper.len()
+    {
+        return Err(FuzzyError::InvalidSize);
+    }
+    if !(0.0..=1.0).contains(&lower_scale) {
+        return Err(FuzzyError::InvalidLowerScale);
+    }
+    for s in sets {
+        s.validate()?;
+    }
+    check_inputs(x)?;
+    let mut mu = [0.0f32; MAX];
+    for ((row, sets), &xp) in mu.chunks_exact_mut(mfs).zip(sets.chunks_exact(mfs)).zip(x) {
+        if scaled {
+            let mut amax = f32::NEG_INFINITY;
+            for (m, s) in row.iter_mut().zip(sets) {
+                let a = s.log_upper(xp);
+                *m = a;
+                amax = amax.max(a);
+            }
+            if !amax.is_finite() {
+                return Err(FuzzyError::NonFiniteInput);
+            }
+            for m in row.iter_mut() {
+                *m = libm::expf(*m - amax);
+            }
+        } else {
+            for (m, s) in row.iter_mut().zip(sets) {
+                *m = s.upper(xp);
+            }
+        }
+    }
+    expand(upper, &mu[..inputs * mfs], mfs, 1.0);
+    expand(lower, &mu[..inputs * mfs], mfs, lower_scale);
+    Ok(())
 }
 
 #[cfg(test)]
@@ -375,6 +414,47 @@ mod tests {
         );
         assert_eq!(
             rb.firing_scaled(&[f32::MAX, 0.0]),
+            Err(FuzzyError::NonFiniteInput)
+        );
+    }
+
+    #[test]
+    fn dynamic_grid_firing_matches_the_const_one() {
+        let rb =
+            RuleBase::<4, 3, 81>::uniform([(-1.0, 1.0), (0.0, 2.0), (-3.0, 3.0), (5.0, 6.0)], 0.8)
+                .unwrap();
+        let flat: Vec<It2Gaussian> = rb.sets().iter().flatten().copied().collect();
+        let x = [0.3, 1.9, -2.0, 5.2];
+        for scaled in [false, true] {
+            let f = if scaled {
+                rb.firing_scaled(&x)
+            } else {
+                rb.firing(&x)
+            }
+            .unwrap();
+            let mut lo = [0.0f32; 81];
+            let mut up = [0.0f32; 81];
+            grid_firing(&flat, 3, 0.8, &x, scaled, &mut lo, &mut up).unwrap();
+            assert_eq!((lo, up), (f.lower, f.upper));
+        }
+        let mut lo = [0.0f32; 80];
+        let mut up = [0.0f32; 80];
+        assert_eq!(
+            grid_firing(&flat, 3, 0.8, &x, false, &mut lo, &mut up),
+            Err(FuzzyError::InvalidSize)
+        );
+        let mut lo = [0.0f32; 81];
+        let mut up = [0.0f32; 81];
+        assert_eq!(
+            grid_firing(
+                &flat,
+                3,
+                0.8,
+                &[0.0, f32::NAN, 0.0, 0.0],
+                false,
+                &mut lo,
+                &mut up
+            ),
             Err(FuzzyError::NonFiniteInput)
         );
     }

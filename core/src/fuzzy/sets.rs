@@ -74,6 +74,37 @@ impl It2Gaussian {
     }
 }
 
+/// `sqrt(8 ln 2)`: a Gaussian's full width at half maximum is this many standard deviations.
+const FWHM_PER_STD: f32 = 2.354_82;
+
+/// Fills `out` with `out.len()` sets whose means are evenly spaced over `[lo, hi]` (the first
+/// at `lo`, the last at `hi`) and whose common standard deviation makes neighbouring upper
+/// MFs cross at 1/2: `std = spacing / sqrt(8 ln 2)`. A single set sits at the middle with
+/// `std = (hi - lo) / sqrt(8 ln 2)`. Our choice: the paper only says "three MFs per input".
+///
+/// Errors: [`FuzzyError::InvalidSet`] unless `lo < hi` are finite (and `out` is not empty).
+pub fn uniform_partition(lo: f32, hi: f32, out: &mut [It2Gaussian]) -> Result<(), FuzzyError> {
+    let n = out.len();
+    if n == 0 || !(lo.is_finite() && hi.is_finite() && lo < hi && (hi - lo).is_finite()) {
+        return Err(FuzzyError::InvalidSet);
+    }
+    if n == 1 {
+        out[0] = It2Gaussian::new(0.5 * lo + 0.5 * hi, (hi - lo) / FWHM_PER_STD);
+    } else {
+        let spacing = (hi - lo) / (n - 1) as f32;
+        let std = spacing / FWHM_PER_STD;
+        for (j, s) in out.iter_mut().enumerate() {
+            let mean = if j + 1 == n {
+                hi
+            } else {
+                lo + spacing * j as f32
+            };
+            *s = It2Gaussian::new(mean, std);
+        }
+    }
+    out.iter().try_for_each(|s| s.validate())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
