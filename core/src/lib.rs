@@ -20,5 +20,8 @@
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
 
+pub mod allocation;
 pub mod fuzzy;
+pub mod model;
+pub mod params;
 pub mod signals;

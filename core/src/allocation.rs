@@ -1,0 +1,498 @@
+//! Rotor allocation of the hexacopter: `U1..U4 -> F1..F6`, the inverse of (6).
+//!
+//! The paper only gives the forward map (6):
+//! `U1 = l*sqrt(3)/2 (-F2 - F3 + F5 + F6)`, `U2 = l/2 (2F1 + F2 - F3 - 2F4 - F5 + F6)`,
+//! `U3 = c_v (F1 - F2 + F3 - F4 + F5 - F6)`, `U4 = F1 + ... + F6`.
+//! With rotor effectiveness `e_i` (0 = failed) the map is `A diag(e)`.
+//!
+//! The inverse is ours (paper-notes, "what the paper does not give"):
+//! 1. **Minimum-norm solution**: `F = A^T (A A^T)^-1 U` (the pseudo-inverse of the 4x6 map)
+//!    over the working rotors.
+//! 2. **Bounds** `[0, F_max]` by redistribution: the rotor that violates its bound most is fixed
+//!    at the bound and the rest is re-solved over the remaining rotors ("redistributed
+//!    pseudo-inverse", at most 6 rounds).
+//! 3. **Priority** (sequential desaturation, as PX4's control_allocator and ArduPilot's yaw
+//!    headroom): roll, pitch and thrust are allocated first, without yaw. If they cannot all be
+//!    met, thrust is moved towards the middle of the rotor range (bisection) to keep roll/pitch,
+//!    and if that is not enough roll/pitch are scaled down together (direction kept). Yaw is
+//!    added last with whatever headroom is left, scaled down as needed.
+//! 4. What could not be delivered is reported in [`Allocation::unallocated`] (`U - A F`).
+//!
+//! Everything is fixed-size and runs a bounded number of operations (at most 3 bisections of
+//! 10 steps of at most 6 redistribution rounds, each a 4x4 solve).
+
+// Index loops over rotors and rows read like the equations; keep them.
+#![allow(clippy::needless_range_loop)]
+
+use crate::params::PhysicalParams;
+use libm::fabsf;
+
+/// Bisection steps of the desaturation searches (resolution `2^-10` of the searched range).
+const BISECTION_STEPS: usize = 10;
+
+/// The result of one allocation.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Allocation {
+    /// Rotor force commands `F1..F6`, N, each inside `[0, F_max]` (0 for a failed rotor).
+    pub forces: [f32; 6],
+    /// `U1..U4` these forces produce through (6) with the current effectiveness.
+    pub achieved: [f32; 4],
+    /// `U_requested - achieved`.
+    pub unallocated: [f32; 4],
+    /// True when some part of `U` could not be delivered.
+    pub saturated: bool,
+}
+
+/// The hexacopter rotor allocator.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RotorAllocator {
+    /// The map (6), 4x6, before effectiveness.
+    a: [[f32; 6]; 4],
+    /// Rotor effectiveness in `[0, 1]`.
+    eff: [f32; 6],
+    f_max: f32,
+}
+
+impl RotorAllocator {
+    /// An allocator for the geometry `l`, `c_v` and the rotor limit `f_max` of `p`, all rotors
+    /// healthy.
+    pub fn new(p: &PhysicalParams) -> RotorAllocator {
+        let r = p.l * libm::sqrtf(3.0) / 2.0;
+        let h = p.l / 2.0;
+        let c = p.c_v;
+        RotorAllocator {
+            a: [
+                [0.0, -r, -r, 0.0, r, r],
+                [2.0 * h, h, -h, -2.0 * h, -h, h],
+                [c, -c, c, -c, c, -c],
+                [1.0; 6],
+            ],
+            eff: [1.0; 6],
+            f_max: p.f_max,
+        }
+    }
+
+    /// Sets the rotor effectiveness (each clamped to `[0, 1]`, NaN = 0); 0 marks a failed
+    /// rotor, which then gets no force and the others take over.
+    pub fn set_effectiveness(&mut self, e: [f32; 6]) {
+        for (d, s) in self.eff.iter_mut().zip(e) {
+            *d = if s.is_finite() {
+                s.clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+        }
+    }
+
+    /// The current effectiveness.
+    pub fn effectiveness(&self) -> [f32; 6] {
+        self.eff
+    }
+
+    /// True when some rotor is marked failed.
+    pub fn has_failed_rotor(&self) -> bool {
+        self.eff.contains(&0.0)
+    }
+
+    /// Maximum force of one rotor, N.
+    pub fn f_max(&self) -> f32 {
+        self.f_max
+    }
+
+    /// The forward map (6) with the current effectiveness: `U = A diag(e) F`.
+    pub fn forward(&self, f: &[f32; 6]) -> [f32; 4] {
+        let mut u = [0.0; 4];
+        for (r, ur) in u.iter_mut().enumerate() {
+            *ur = (0..6).map(|i| self.a[r][i] * self.eff[i] * f[i]).sum();
+        }
+        u
+    }
+
+    /// Allocates `u = [U1, U2, U3, U4]` to the six rotors (see the module doc for the method).
+    /// Non-finite components are treated as 0 and reported as unallocated.
+    pub fn allocate(&self, u: &[f32; 4]) -> Allocation {
+        let mut want = *u;
+        for w in want.iter_mut() {
+            if !w.is_finite() {
+                *w = 0.0;
+            }
+        }
+        let active = self.eff.map(|e| e > 0.0);
+        let n_active = active.iter().filter(|&&a| a).count();
+        let forces = if n_active < 3 {
+            // Not enough rotors to control roll, pitch and thrust: best effort thrust only.
+            let mut f = [0.0; 6];
+            let cap: f32 = (0..6).map(|i| self.eff[i] * self.f_max).sum();
+            if cap > 0.0 {
+                let share = (want[3] / cap).clamp(0.0, 1.0) * self.f_max;
+                for i in 0..6 {
+                    if active[i] {
+                        f[i] = share;
+                    }
+                }
+            }
+            f
+        } else {
+            self.prioritized(&want)
+        };
+        let achieved = self.forward(&forces);
+        let mut unallocated = [0.0; 4];
+        let mut saturated = false;
+        for r in 0..4 {
+            unallocated[r] = u[r] - achieved[r];
+            if !u[r].is_finite() {
+                unallocated[r] = 0.0 - achieved[r];
+                saturated = true;
+            }
+            let tol = 1e-4 * (1.0 + fabsf(want[r]));
+            if fabsf(unallocated[r]) > tol {
+                saturated = true;
+            }
+        }
+        Allocation {
+            forces,
+            achieved,
+            unallocated,
+            saturated,
+        }
+    }
+
+    fn prioritized(&self, u: &[f32; 4]) -> [f32; 6] {
+        const G1: [usize; 3] = [0, 1, 3];
+        const ALL: [usize; 4] = [0, 1, 2, 3];
+        // Phase 1: roll, pitch, thrust.
+        let (mut base, exact) = self.rpi(&G1, &[u[0], u[1], u[3]]);
+        let mut kept = [u[0], u[1], u[3]];
+        if !exact {
+            let cap: f32 = (0..6)
+                .map(|i| {
+                    if self.eff[i] > 0.0 {
+                        self.eff[i] * self.f_max
+                    } else {
+                        0.0
+                    }
+                })
+                .sum();
+            let t_mid = 0.5 * cap;
+            // 1a: the largest roll/pitch scale feasible at mid thrust.
+            let mut beta = 1.0;
+            let (f_mid, ok_mid) = self.rpi(&G1, &[u[0], u[1], t_mid]);
+            let mut best = f_mid;
+            if !ok_mid {
+                let (f0, ok0) = self.rpi(&G1, &[0.0, 0.0, t_mid]);
+                best = f0;
+                let (mut lo, mut hi) = (0.0f32, 1.0f32);
+                if ok0 {
+                    for _ in 0..BISECTION_STEPS {
+                        let mid = 0.5 * (lo + hi);
+                        let (f, ok) = self.rpi(&G1, &[mid * u[0], mid * u[1], t_mid]);
+                        if ok {
+                            lo = mid;
+                            best = f;
+                        } else {
+                            hi = mid;
+                        }
+                    }
+                }
+                beta = lo;
+            }
+            // 1b: move thrust from mid towards the request as far as roll/pitch allow.
+            let (r, p) = (beta * u[0], beta * u[1]);
+            let (mut lo, mut hi) = (0.0f32, 1.0f32); // fraction of the way t_mid -> u4
+            let (f_full, ok_full) = self.rpi(&G1, &[r, p, u[3]]);
+            if ok_full {
+                best = f_full;
+                lo = 1.0;
+            } else {
+                for _ in 0..BISECTION_STEPS {
+                    let mid = 0.5 * (lo + hi);
+                    let (f, ok) = self.rpi(&G1, &[r, p, t_mid + mid * (u[3] - t_mid)]);
+                    if ok {
+                        lo = mid;
+                        best = f;
+                    } else {
+                        hi = mid;
+                    }
+                }
+            }
+            kept = [r, p, t_mid + lo * (u[3] - t_mid)];
+            base = best;
+        }
+        // Phase 2: yaw with what is left.
+        if u[2] == 0.0 {
+            return base;
+        }
+        let (f, ok) = self.rpi(&ALL, &[kept[0], kept[1], u[2], kept[2]]);
+        if ok {
+            return f;
+        }
+        let (mut lo, mut hi) = (0.0f32, 1.0f32);
+        let mut best = base;
+        for _ in 0..BISECTION_STEPS {
+            let mid = 0.5 * (lo + hi);
+            let (f, ok) = self.rpi(&ALL, &[kept[0], kept[1], mid * u[2], kept[2]]);
+            if ok {
+                lo = mid;
+                best = f;
+            } else {
+                hi = mid;
+            }
+        }
+        best
+    }
+
+    /// Redistributed pseudo-inverse over the rows `rows` of `A diag(e)` for `target`.
+    /// Returns the forces (always inside the bounds) and whether they meet `target` exactly.
+    fn rpi<const R: usize>(&self, rows: &[usize; R], target: &[f32; R]) -> ([f32; 6], bool) {
+        // fixed[i] = Some(force) for failed rotors and rotors clamped at a bound
+        let mut fixed: [Option<f32>; 6] = [None; 6];
+        for (i, fx) in fixed.iter_mut().enumerate() {
+            if self.eff[i] <= 0.0 {
+                *fx = Some(0.0);
+            }
+        }
+        let mut f = [0.0f32; 6];
+        for _round in 0..=6 {
+            // residual target after the fixed rotors
+            let mut t = [0.0f32; 4];
+            for k in 0..R {
+                let r = rows[k];
+                let fixed_part: f32 = (0..6)
+                    .filter_map(|i| fixed[i].map(|v| self.a[r][i] * self.eff[i] * v))
+                    .sum();
+                t[k] = target[k] - fixed_part;
+            }
+            // A_free A_free^T y = t, F_free = A_free^T y
+            let mut m = [[0.0f32; 4]; 4];
+            for a in 0..R {
+                for b in 0..R {
+                    m[a][b] = (0..6)
+                        .filter(|&i| fixed[i].is_none())
+                        .map(|i| {
+                            let ei = self.eff[i];
+                            self.a[rows[a]][i] * ei * self.a[rows[b]][i] * ei
+                        })
+                        .sum();
+                }
+            }
+            let Some(y) = solve::<R>(m, t) else {
+                // free rotors no longer span the rows: keep the fixed ones, report not exact
+                for i in 0..6 {
+                    f[i] = fixed[i].unwrap_or(0.0).clamp(0.0, self.f_max);
+                }
+                return (f, false);
+            };
+            for i in 0..6 {
+                f[i] = match fixed[i] {
+                    Some(v) => v,
+                    None => (0..R)
+                        .map(|k| self.a[rows[k]][i] * self.eff[i] * y[k])
+                        .sum(),
+                };
+            }
+            // worst bound violation among free rotors
+            let slack = 1e-5 * self.f_max;
+            let mut worst: Option<(usize, f32, f32)> = None;
+            for i in 0..6 {
+                if fixed[i].is_some() {
+                    continue;
+                }
+                let (viol, bound) = if f[i] < -slack {
+                    (-f[i], 0.0)
+                } else if f[i] > self.f_max + slack {
+                    (f[i] - self.f_max, self.f_max)
+                } else {
+                    continue;
+                };
+                if worst.is_none_or(|(_, v, _)| viol > v) {
+                    worst = Some((i, viol, bound));
+                }
+            }
+            match worst {
+                None => {
+                    for v in f.iter_mut() {
+                        *v = v.clamp(0.0, self.f_max);
+                    }
+                    let ok = f.iter().all(|v| v.is_finite());
+                    return (f, ok);
+                }
+                Some((i, _, bound)) => fixed[i] = Some(bound),
+            }
+        }
+        for v in f.iter_mut() {
+            *v = if v.is_finite() {
+                v.clamp(0.0, self.f_max)
+            } else {
+                0.0
+            };
+        }
+        (f, false)
+    }
+}
+
+/// Solves the `N x N` system in the top-left of `m` by Gaussian elimination with partial
+/// pivoting; `None` when a pivot is below `1e-9` of the largest diagonal (rank deficient).
+fn solve<const N: usize>(mut m: [[f32; 4]; 4], mut b: [f32; 4]) -> Option<[f32; 4]> {
+    let scale = (0..N).map(|i| fabsf(m[i][i])).fold(0.0f32, f32::max);
+    if scale.is_nan() || scale <= 0.0 || scale.is_infinite() {
+        return None;
+    }
+    for col in 0..N {
+        let mut piv = col;
+        for r in col + 1..N {
+            if fabsf(m[r][col]) > fabsf(m[piv][col]) {
+                piv = r;
+            }
+        }
+        if fabsf(m[piv][col]) <= 1e-9 * scale {
+            return None;
+        }
+        m.swap(col, piv);
+        b.swap(col, piv);
+        for r in col + 1..N {
+            let k = m[r][col] / m[col][col];
+            for c in col..N {
+                m[r][c] -= k * m[col][c];
+            }
+            b[r] -= k * b[col];
+        }
+    }
+    let mut x = [0.0f32; 4];
+    for r in (0..N).rev() {
+        let s: f32 = (r + 1..N).map(|c| m[r][c] * x[c]).sum();
+        x[r] = (b[r] - s) / m[r][r];
+    }
+    Some(x)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Small deterministic generator (xorshift) so the test needs no dependency.
+    struct Rng(u64);
+    impl Rng {
+        fn next(&mut self) -> f32 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            (self.0 >> 40) as f32 / (1u64 << 24) as f32
+        }
+    }
+
+    fn alloc() -> RotorAllocator {
+        RotorAllocator::new(&PhysicalParams::default())
+    }
+
+    fn close(a: f32, b: f32, scale: f32) -> bool {
+        fabsf(a - b) <= 1e-4 * (1.0 + scale)
+    }
+
+    #[test]
+    fn random_feasible_u_is_reproduced() {
+        let al = alloc();
+        let mut rng = Rng(0x1234_5678_9abc_def1);
+        for _ in 0..2000 {
+            // forces strictly inside the bounds make a feasible U
+            let f: [f32; 6] = core::array::from_fn(|_| 1.0 + 13.0 * rng.next());
+            let u = al.forward(&f);
+            let a = al.allocate(&u);
+            for r in 0..4 {
+                assert!(close(a.achieved[r], u[r], fabsf(u[r])), "{u:?} -> {a:?}");
+            }
+            assert!(!a.saturated, "{u:?} -> {a:?}");
+            assert!(a.forces.iter().all(|&v| (0.0..=15.0).contains(&v)));
+        }
+    }
+
+    #[test]
+    fn hover_is_uniform() {
+        let al = alloc();
+        let a = al.allocate(&[0.0, 0.0, 0.0, 36.0]);
+        for f in a.forces {
+            assert!((f - 6.0).abs() < 1e-5);
+        }
+    }
+
+    #[test]
+    fn yaw_is_given_up_before_roll_pitch_thrust() {
+        let al = alloc();
+        // feasible roll/pitch/thrust, far too much yaw
+        let u = [1.0, -0.8, 50.0, 40.0];
+        let a = al.allocate(&u);
+        assert!(a.saturated);
+        assert!(close(a.achieved[0], u[0], 1.0));
+        assert!(close(a.achieved[1], u[1], 1.0));
+        assert!(close(a.achieved[3], u[3], 40.0));
+        assert!(a.achieved[2] > 0.0 && a.achieved[2] < u[2]);
+        assert!(a.forces.iter().all(|&v| (0.0..=15.0).contains(&v)));
+    }
+
+    #[test]
+    fn thrust_is_given_up_before_roll_pitch() {
+        let al = alloc();
+        // thrust above the 90 N capacity with a roll request
+        let u = [2.0, 0.0, 0.0, 120.0];
+        let a = al.allocate(&u);
+        assert!(a.saturated);
+        assert!(close(a.achieved[0], 2.0, 2.0), "{a:?}");
+        assert!(close(a.achieved[1], 0.0, 1.0), "{a:?}");
+        assert!(a.achieved[3] < 90.0 && a.achieved[3] > 60.0, "{a:?}");
+        // roll/pitch too large for any thrust: scaled down, direction kept
+        let u = [20.0, 10.0, 0.0, 40.0];
+        let a = al.allocate(&u);
+        assert!(a.saturated);
+        let ratio = a.achieved[0] / a.achieved[1];
+        assert!((ratio - 2.0).abs() < 0.05, "{a:?}");
+    }
+
+    #[test]
+    fn one_failed_rotor_still_meets_thrust_and_roll_pitch() {
+        for failed in 0..6 {
+            let mut al = alloc();
+            let mut e = [1.0; 6];
+            e[failed] = 0.0;
+            al.set_effectiveness(e);
+            assert!(al.has_failed_rotor());
+            let mut rng = Rng(77 + failed as u64);
+            let mut met = 0;
+            for _ in 0..300 {
+                let u = [
+                    (rng.next() - 0.5) * 1.0,
+                    (rng.next() - 0.5) * 1.0,
+                    (rng.next() - 0.5) * 0.2,
+                    30.0 + 10.0 * rng.next(),
+                ];
+                let a = al.allocate(&u);
+                assert_eq!(a.forces[failed], 0.0);
+                assert!(a.forces.iter().all(|&v| (0.0..=15.0).contains(&v)));
+                assert!(
+                    close(a.achieved[0], u[0], 1.0),
+                    "rotor {failed}: {u:?} -> {a:?}"
+                );
+                assert!(
+                    close(a.achieved[1], u[1], 1.0),
+                    "rotor {failed}: {u:?} -> {a:?}"
+                );
+                assert!(
+                    close(a.achieved[3], u[3], u[3]),
+                    "rotor {failed}: {u:?} -> {a:?}"
+                );
+                if close(a.achieved[2], u[2], 1.0) {
+                    met += 1;
+                }
+            }
+            // yaw is the axis that suffers; most small yaw requests still fit
+            assert!(met > 100, "rotor {failed}: yaw met {met}/300");
+        }
+    }
+
+    #[test]
+    fn garbage_in_is_reported_not_propagated() {
+        let al = alloc();
+        let a = al.allocate(&[f32::NAN, 0.0, f32::INFINITY, 30.0]);
+        assert!(a.saturated);
+        assert!(a.forces.iter().all(|v| v.is_finite()));
+        assert!(a.unallocated.iter().all(|v| v.is_finite()));
+    }
+}
