@@ -21,7 +21,11 @@
 #![deny(missing_docs)]
 
 pub mod allocation;
+pub mod csmc;
 pub mod fuzzy;
 pub mod model;
+pub mod observer;
 pub mod params;
 pub mod signals;
+pub mod sliding;
+pub mod virtual_control;
