@@ -20,7 +20,9 @@
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
 
+pub mod adaptive;
 pub mod allocation;
+pub mod controller;
 pub mod csmc;
 pub mod fuzzy;
 pub mod model;

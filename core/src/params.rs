@@ -9,6 +9,7 @@
 //! Channel order everywhere in this crate: `phi, theta, psi, z, x, y` for `m = 1..6` (the
 //! paper's `U1..U6`), then the two arm joints `q1, q2` (channel 7).
 
+use crate::fuzzy::TypeReducer;
 use core::fmt;
 
 /// Physical constants of the vehicle and arm, SI units. `Default` = Table 3, plus the values
@@ -201,6 +202,9 @@ pub struct ControllerConfig {
     pub physical: PhysicalParams,
     /// Control gains.
     pub gains: Gains,
+    /// Type-reduction method of every fuzzy system (all give the same result; the default
+    /// `Exact` has a fixed operation count).
+    pub reducer: TypeReducer,
 }
 
 /// One entry of the parameter table.

@@ -1,0 +1,447 @@
+//! Adaptive interval type-2 fuzzy estimates and their adaptive laws, (58)-(71).
+//!
+//! | paper | here |
+//! |---|---|
+//! | (63) `F_hat_m = W_m^T theta_m`, 9 rules on `X_m` (62) | [`AdaptiveModel::channel`]: `F_hat_m = f_m(X) + W_m^T theta_m` |
+//! | (64) `g_hat_m = V_m^T vartheta_m`, 9 rules on `X_m` | `g_hat_m = g_m(X) * V_m^T vartheta_m` (a learnt effectiveness ratio) |
+//! | (65) `F_hat_7`, two systems on `(q, q_dot)`, 81 rules | [`AdaptiveModel::arm`]: `F_hat_7i = f_7i + W_7i^T theta_7i` |
+//! | (66) `M_hat^-1` entries, 9 rules each on `q` | `B_hat_ij = B_ij(q) + V_ij^T vartheta_ij`, `B = M^-1` |
+//! | (71) adaptive laws | [`AdaptiveModel::adapt_channel`], [`AdaptiveModel::adapt_arm`] |
+//!
+//! Deviations, all ours and all documented in `docs/paper-mapping.md`:
+//! - **Nominal part kept.** The fuzzy systems learn what the nominal model (23) misses
+//!   (the fault part `Gamma_m` and the model error), starting from 0. A 9-rule system on
+//!   `(x_m, x_m_dot)` alone cannot represent the cross-coupling in `f_m` (the pitch row's
+//!   `tau_r / I_yy` depends on `q` and `tau`), and starting every variant from the same
+//!   nominal law makes the ablation clean: at `t = 0` all four variants command the same.
+//! - **Input gain as a ratio (paper-notes item 8).** `g_1..g_3 = -1/I` are negative, so (64)
+//!   with small positive `vartheta(0)` (Remark 2(3)) would have to cross zero. We estimate
+//!   `rho_m = g_hat_m / g_m` with the sign of `g_m` known; every consequent is projected on
+//!   `[rho_min, rho_max]`, and since `V_m` is a convex combination `rho_m` is too, so
+//!   `|g_hat_m|` stays in `[rho_min |g_m|, rho_max |g_m|]` with the right sign. The law
+//!   becomes `vartheta_dot = -a_2m s (g_m U_m) V_m`, the gradient of the same Lyapunov term.
+//! - **`B = M^-1` estimated (paper-notes item 10)**, and `tau = B_hat^-1 v` by a guarded 2x2
+//!   solve in the controller. (71)'s `V_ij tau_j` terms fit this reading.
+//! - **Boundary layer (contribution (2)).** Every law uses `s_delta = s - phi sat(s/phi)`
+//!   ([`crate::sliding::boundary_distance`]) instead of `s`: no adaptation inside `|s| < phi`.
+//! - **Bounds on every parameter**: `|theta_m,i| <= theta_max_m`, `|theta_7i,j| <=
+//!   theta_max_arm`, `|vartheta_ij,l| <= b_corr_max`, `vartheta_m,i in [rho_min, rho_max]`,
+//!   by clamping after each Euler step of the law (a projection onto a box).
+//! - **Membership functions** (the paper says only "three type-2 MFs per input"): three
+//!   sets per input evenly spread over the ranges in [`CHANNEL_RANGES`], [`ARM_Q_RANGE`],
+//!   [`ARM_QD_RANGE`] (`RuleBase::uniform`); inputs are clamped to these ranges before the
+//!   firing, so some rule always fires.
+
+// Index loops over channels and rules read like (71); keep them.
+#![allow(clippy::needless_range_loop)]
+
+use crate::fuzzy::{Fis2x3, Fis4x3, FuzzyError, RuleBase, TypeReducer};
+use crate::params::Gains;
+
+/// **Ours**: input ranges `[(x_min, x_max), (x_dot_min, x_dot_max)]` of the six channel
+/// systems, in channel order `phi, theta, psi, z, x, y` (rad, rad/s, m, m/s). They cover the
+/// flight envelope of the scenarios with margin.
+pub const CHANNEL_RANGES: [[(f32, f32); 2]; 6] = [
+    [(-0.6, 0.6), (-3.0, 3.0)],
+    [(-0.6, 0.6), (-3.0, 3.0)],
+    [(-3.2, 3.2), (-3.0, 3.0)],
+    [(0.0, 6.0), (-3.0, 3.0)],
+    [(-3.0, 3.0), (-3.0, 3.0)],
+    [(-3.0, 3.0), (-3.0, 3.0)],
+];
+/// **Ours**: range of each joint angle input, rad.
+pub const ARM_Q_RANGE: (f32, f32) = (-1.6, 1.6);
+/// **Ours**: range of each joint rate input, rad/s.
+pub const ARM_QD_RANGE: (f32, f32) = (-3.0, 3.0);
+
+fn clamp_in(x: f32, r: (f32, f32)) -> f32 {
+    if x.is_finite() {
+        x.clamp(r.0, r.1)
+    } else {
+        0.5 * (r.0 + r.1)
+    }
+}
+
+/// The fuzzy estimates of one channel at one step, with the basis vectors the laws need.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ChannelEstimate {
+    /// `W_m^T theta_m`: the learnt correction added to `f_m`.
+    pub f_corr: f32,
+    /// `V_m^T vartheta_m`: the learnt ratio `g_hat_m / g_m`.
+    pub rho: f32,
+    /// Mean basis `W_m` (57) of the `F` system.
+    pub w_f: [f32; 9],
+    /// Mean basis `V_m` of the `g` system.
+    pub w_g: [f32; 9],
+    /// False when a system could not be evaluated (its last output is used, no adaptation).
+    pub ok: bool,
+}
+
+/// The fuzzy estimates of the arm at one step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArmEstimate {
+    /// `W_7i^T theta_7i`: corrections added to `f_7`.
+    pub f_corr: [f32; 2],
+    /// `V_ij^T vartheta_ij` in order `11, 12, 21, 22`: corrections added to `B = M^-1`.
+    pub b_corr: [f32; 4],
+    /// Mean bases of the two 81-rule systems.
+    pub w_f: [[f32; 81]; 2],
+    /// Mean bases of the four 9-rule systems.
+    pub w_b: [[f32; 9]; 4],
+    /// False when a system could not be evaluated.
+    pub ok: bool,
+}
+
+/// All fuzzy systems of the adaptive controller: 6 + 6 + 4 nine-rule systems and two
+/// 81-rule systems, 18 in all.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AdaptiveModel {
+    f: [Fis2x3; 6],
+    g: [Fis2x3; 6],
+    f7: [Fis4x3; 2],
+    b: [Fis2x3; 4],
+    last: LastGood,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct LastGood {
+    f: [f32; 6],
+    rho: [f32; 6],
+    f7: [f32; 2],
+    b: [f32; 4],
+}
+
+impl AdaptiveModel {
+    /// The initial systems: `theta = 0`, `vartheta_m = 1` (ratio 1 = nominal gain),
+    /// `vartheta_ij = 0`, lower-MF scale `lower_scale` (0.8 in (46), 1 for type-1).
+    pub fn new(lower_scale: f32, reducer: TypeReducer) -> Result<AdaptiveModel, FuzzyError> {
+        let mk2 = |ranges: [(f32, f32); 2], init: f32| -> Result<Fis2x3, FuzzyError> {
+            Fis2x3::new(RuleBase::uniform(ranges, lower_scale)?, [init; 9], reducer)
+        };
+        let mut f = [mk2(CHANNEL_RANGES[0], 0.0)?; 6];
+        let mut g = [mk2(CHANNEL_RANGES[0], 1.0)?; 6];
+        for m in 0..6 {
+            f[m] = mk2(CHANNEL_RANGES[m], 0.0)?;
+            g[m] = mk2(CHANNEL_RANGES[m], 1.0)?;
+        }
+        let arm_rules = RuleBase::uniform(
+            [ARM_Q_RANGE, ARM_Q_RANGE, ARM_QD_RANGE, ARM_QD_RANGE],
+            lower_scale,
+        )?;
+        let f7 = [Fis4x3::new(arm_rules, [0.0; 81], reducer)?; 2];
+        let b = [mk2([ARM_Q_RANGE, ARM_Q_RANGE], 0.0)?; 4];
+        Ok(AdaptiveModel {
+            f,
+            g,
+            f7,
+            b,
+            last: LastGood {
+                f: [0.0; 6],
+                rho: [1.0; 6],
+                f7: [0.0; 2],
+                b: [0.0; 4],
+            },
+        })
+    }
+
+    /// Estimates of channel `m` (0-based, `phi..y`) at `(x, x_dot)`.
+    pub fn channel(&mut self, m: usize, x: f32, x_dot: f32) -> ChannelEstimate {
+        let r = CHANNEL_RANGES[m];
+        let input = [clamp_in(x, r[0]), clamp_in(x_dot, r[1])];
+        let mut est = ChannelEstimate {
+            f_corr: self.last.f[m],
+            rho: self.last.rho[m],
+            w_f: [0.0; 9],
+            w_g: [0.0; 9],
+            ok: true,
+        };
+        match self.f[m].eval(&input) {
+            Ok(red) => {
+                est.f_corr = red.y;
+                est.w_f = red.w;
+                self.last.f[m] = red.y;
+            }
+            Err(_) => est.ok = false,
+        }
+        match self.g[m].eval(&input) {
+            Ok(red) => {
+                est.rho = red.y;
+                est.w_g = red.w;
+                self.last.rho[m] = red.y;
+            }
+            Err(_) => est.ok = false,
+        }
+        est
+    }
+
+    /// Estimates of the arm at `(q, q_dot)`.
+    pub fn arm(&mut self, q: [f32; 2], qd: [f32; 2]) -> ArmEstimate {
+        let x4 = [
+            clamp_in(q[0], ARM_Q_RANGE),
+            clamp_in(q[1], ARM_Q_RANGE),
+            clamp_in(qd[0], ARM_QD_RANGE),
+            clamp_in(qd[1], ARM_QD_RANGE),
+        ];
+        let x2 = [x4[0], x4[1]];
+        let mut est = ArmEstimate {
+            f_corr: self.last.f7,
+            b_corr: self.last.b,
+            w_f: [[0.0; 81]; 2],
+            w_b: [[0.0; 9]; 4],
+            ok: true,
+        };
+        for i in 0..2 {
+            match self.f7[i].eval(&x4) {
+                Ok(red) => {
+                    est.f_corr[i] = red.y;
+                    est.w_f[i] = red.w;
+                    self.last.f7[i] = red.y;
+                }
+                Err(_) => est.ok = false,
+            }
+        }
+        for k in 0..4 {
+            match self.b[k].eval(&x2) {
+                Ok(red) => {
+                    est.b_corr[k] = red.y;
+                    est.w_b[k] = red.w;
+                    self.last.b[k] = red.y;
+                }
+                Err(_) => est.ok = false,
+            }
+        }
+        est
+    }
+
+    /// One Euler step of (71) for channel `m`: `theta_dot = -a_1m s_delta W`,
+    /// `vartheta_dot = -a_2m s_delta (g_m U_m) V`, then the projections. `s_delta` is the
+    /// boundary-layer distance of `s`, `gu` the nominal-gain times applied input `g_m U_m`.
+    pub fn adapt_channel(
+        &mut self,
+        m: usize,
+        g: &Gains,
+        dt: f32,
+        est: &ChannelEstimate,
+        s_delta: f32,
+        gu: f32,
+    ) {
+        if !est.ok || s_delta == 0.0 || !(s_delta.is_finite() && gu.is_finite()) {
+            return;
+        }
+        let tf = &mut self.f[m].theta;
+        let bound = g.theta_max[m];
+        let kf = dt * g.a1[m] * s_delta;
+        for (t, w) in tf.iter_mut().zip(&est.w_f) {
+            *t = (*t - kf * w).clamp(-bound, bound);
+        }
+        let tg = &mut self.g[m].theta;
+        let kg = dt * g.a2[m] * s_delta * gu;
+        for (t, w) in tg.iter_mut().zip(&est.w_g) {
+            *t = (*t - kg * w).clamp(g.rho_min, g.rho_max);
+        }
+    }
+
+    /// One Euler step of the arm laws of (71): `theta_7i_dot = -a_7i s_delta_i W_7i` and
+    /// `vartheta_ij_dot = -A_ij s_delta_i V_ij tau_j`, then the projections.
+    pub fn adapt_arm(
+        &mut self,
+        g: &Gains,
+        dt: f32,
+        est: &ArmEstimate,
+        s_delta: [f32; 2],
+        tau: [f32; 2],
+    ) {
+        if !est.ok || !(s_delta.iter().chain(&tau).all(|v| v.is_finite())) {
+            return;
+        }
+        for i in 0..2 {
+            if s_delta[i] == 0.0 {
+                continue;
+            }
+            let k = dt * g.a7[i] * s_delta[i];
+            let bound = g.theta_max_arm;
+            for (t, w) in self.f7[i].theta.iter_mut().zip(&est.w_f[i]) {
+                *t = (*t - k * w).clamp(-bound, bound);
+            }
+            for j in 0..2 {
+                let idx = 2 * i + j;
+                let k = dt * g.a_b[idx] * s_delta[i] * tau[j];
+                let bound = g.b_corr_max;
+                for (t, w) in self.b[idx].theta.iter_mut().zip(&est.w_b[idx]) {
+                    *t = (*t - k * w).clamp(-bound, bound);
+                }
+            }
+        }
+    }
+
+    /// Largest `|theta|` over the channel `F` systems, the smallest and largest `vartheta`
+    /// over the `g` systems, and the largest `|theta|` over the arm systems (for tests and
+    /// telemetry).
+    pub fn parameter_extremes(&self) -> (f32, f32, f32, f32) {
+        let mut fmax = 0.0f32;
+        let (mut rmin, mut rmax) = (f32::INFINITY, f32::NEG_INFINITY);
+        let mut amax = 0.0f32;
+        for m in 0..6 {
+            for &t in &self.f[m].theta {
+                fmax = fmax.max(libm::fabsf(t));
+            }
+            for &t in &self.g[m].theta {
+                rmin = rmin.min(t);
+                rmax = rmax.max(t);
+            }
+        }
+        for s in &self.f7 {
+            for &t in &s.theta {
+                amax = amax.max(libm::fabsf(t));
+            }
+        }
+        for s in &self.b {
+            for &t in &s.theta {
+                amax = amax.max(libm::fabsf(t));
+            }
+        }
+        (fmax, rmin, rmax, amax)
+    }
+
+    /// True when every parameter is finite.
+    pub fn is_finite(&self) -> bool {
+        self.f
+            .iter()
+            .chain(&self.g)
+            .chain(&self.b)
+            .all(|s| s.theta.iter().all(|t| t.is_finite()))
+            && self
+                .f7
+                .iter()
+                .all(|s| s.theta.iter().all(|t| t.is_finite()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::csmc::{desired_acceleration, divide_gain};
+    use crate::observer::DisturbanceObserver;
+    use crate::params::Switching;
+    use crate::sliding::{boundary_distance, SlidingSurface};
+
+    /// Closed loop of one channel `x_ddot = f + k_eff g u + d(t)` under (94) (`observer`) or
+    /// (70), or under CSMC (37) when `adaptive` is false. Returns (RMS error over the last
+    /// `tail` seconds, the model).
+    #[allow(clippy::too_many_arguments)]
+    fn run_channel(
+        adaptive: bool,
+        observer: bool,
+        k_eff: f32,
+        d: impl Fn(f32) -> f32,
+        steps: usize,
+        dt: f32,
+        tail: f32,
+        model: &mut AdaptiveModel,
+    ) -> f32 {
+        let gains = Gains::default();
+        let m = 1; // pitch channel: g = -1/I_yy
+        let g_nom = -1.0 / 0.0442f32;
+        let f_nom = 0.0f32;
+        let lambda = gains.lambda[m];
+        let k = gains.k[m];
+        let phi = gains.boundary[m];
+        let surf = SlidingSurface { lambda };
+        let mut obs = DisturbanceObserver::<1>::new();
+        let (mut x, mut v) = (0.0f32, 0.0f32);
+        let mut sq = 0.0f32;
+        let mut n = 0usize;
+        let t_end = steps as f32 * dt;
+        for i in 0..steps {
+            let t = i as f32 * dt;
+            let (xd, vd, ad) = (
+                0.2 * libm::sinf(0.5 * t),
+                0.1 * libm::cosf(0.5 * t),
+                -0.05 * libm::sinf(0.5 * t),
+            );
+            let st = surf.eval(x, v, xd, vd);
+            let est = model.channel(m, x, v);
+            let (f_hat, g_hat) = if adaptive {
+                (f_nom + est.f_corr, g_nom * est.rho)
+            } else {
+                (f_nom, g_nom)
+            };
+            let a_hat = if observer {
+                obs.estimate(dt, &[gains.kappa[m]], &[v])[0]
+            } else {
+                0.0
+            };
+            let vdes =
+                desired_acceleration(ad, lambda, &st, f_hat, a_hat, k, Switching::Saturation, phi);
+            let (u, _) = divide_gain(vdes, g_hat, 1e-6);
+            if observer {
+                obs.update(dt, &[gains.kappa[m]], &[v], &[f_hat + g_hat * u]);
+            }
+            if adaptive {
+                model.adapt_channel(m, &gains, dt, &est, boundary_distance(st.s, phi), g_nom * u);
+            }
+            let a = f_nom + k_eff * g_nom * u + d(t);
+            v += dt * a;
+            x += dt * v;
+            if t > t_end - tail {
+                sq += (xd - x) * (xd - x);
+                n += 1;
+            }
+        }
+        libm::sqrtf(sq / n.max(1) as f32)
+    }
+
+    /// Loss of effectiveness on `g` (k = 0.3) plus a constant disturbance the switching gain
+    /// alone cannot reject (`|d| > k` in (36)): with the same gains and the same plant, CSMC
+    /// loses the reference and the adaptive variants keep it.
+    #[test]
+    fn adaptive_variants_track_through_loss_of_effectiveness_where_csmc_does_not() {
+        let dt = 0.01;
+        let steps = 6000;
+        let d = |_t: f32| 1.5f32; // rad/s^2, above k = 1
+        let mut m0 = AdaptiveModel::new(0.8, TypeReducer::Exact).unwrap();
+        let csmc = run_channel(false, false, 0.3, d, steps, dt, 20.0, &mut m0);
+        let mut m1 = AdaptiveModel::new(0.8, TypeReducer::Exact).unwrap();
+        let ad = run_channel(true, false, 0.3, d, steps, dt, 20.0, &mut m1);
+        let mut m2 = AdaptiveModel::new(0.8, TypeReducer::Exact).unwrap();
+        let pt2 = run_channel(true, true, 0.3, d, steps, dt, 20.0, &mut m2);
+        let mut m3 = AdaptiveModel::new(1.0, TypeReducer::Exact).unwrap();
+        let pt1 = run_channel(true, true, 0.3, d, steps, dt, 20.0, &mut m3);
+        std::println!("RMS error last 20 s: csmc {csmc:.4} adaptive-t2 {ad:.4} pt2fasmc {pt2:.4} type1 {pt1:.4}");
+        assert!(csmc > 0.2, "CSMC unexpectedly tracks: {csmc}");
+        assert!(ad < 0.05 && pt2 < 0.05 && pt1 < 0.05, "{ad} {pt2} {pt1}");
+        assert!(ad < csmc / 5.0);
+    }
+
+    /// 10^6 steps with a sinusoidal disturbance and loss of effectiveness: every parameter
+    /// stays inside its projection box and finite, and tracking holds.
+    #[test]
+    fn parameters_stay_bounded_over_a_million_steps() {
+        let gains = Gains::default();
+        let d = |t: f32| 0.5 * libm::cosf(0.5 * t) + 1.0 + 2.0 * libm::sinf(7.0 * t);
+        for observer in [false, true] {
+            let mut model = AdaptiveModel::new(0.8, TypeReducer::Exact).unwrap();
+            let rms = run_channel(true, observer, 0.5, d, 1_000_000, 0.01, 100.0, &mut model);
+            let (fmax, rmin, rmax, amax) = model.parameter_extremes();
+            std::println!(
+                "observer {observer}, after 1e6 steps: |theta|max {fmax} rho [{rmin}, {rmax}] arm {amax} rms {rms}"
+            );
+            assert!(model.is_finite());
+            assert!(fmax <= gains.theta_max[1]);
+            assert!(rmin >= gains.rho_min && rmax <= gains.rho_max);
+            assert!(rms < 0.05, "{rms}");
+        }
+    }
+
+    #[test]
+    fn out_of_range_inputs_still_fire() {
+        let mut model = AdaptiveModel::new(0.8, TypeReducer::Exact).unwrap();
+        let e = model.channel(3, 1e6, -1e6);
+        assert!(e.ok);
+        assert!((e.rho - 1.0).abs() < 1e-6 && e.f_corr == 0.0);
+        let e = model.channel(0, f32::NAN, 0.0);
+        assert!(e.ok && e.rho.is_finite());
+        let a = model.arm([10.0, -10.0], [1e3, 0.0]);
+        assert!(a.ok);
+    }
+}
