@@ -2,3 +2,11 @@
 //!
 //! Closes the loop between the flight core (`mmuav-core`, f32, exactly as on the MCU) and an f64
 //! model of the hexacopter with its two-link arm.
+//!
+//! - [`plant`]: the f64 model (1), (5)-(14) with the typos fixed, RK4 with a held input.
+//! - [`faults`]: the actuator faults of Table 1, rotor faults and the disturbances (103).
+//! - [`scenario`]: scenario files (TOML) and the reference generator.
+
+pub mod faults;
+pub mod plant;
+pub mod scenario;
