@@ -1,21 +1,190 @@
-//! `run`, `compare` and `plot` subcommands (owned by the simulator work).
+//! `run`, `compare` and `plot` subcommands (owned by the simulator work; `PlotArgs` and `plot`
+//! by the plots work).
+
+use mmuav_core::controller::Variant;
+use mmuav_sim::metrics::{ControllerSummary, Summary};
+use mmuav_sim::output;
+use mmuav_sim::runner::{self, RunOptions};
+use mmuav_sim::scenario::Scenario;
+use std::path::{Path, PathBuf};
 
 /// Arguments of `mmuav-sim run`.
 #[derive(Debug, clap::Args)]
-pub struct RunArgs {}
+pub struct RunArgs {
+    /// Scenario file (TOML), e.g. scenarios/scenario2.toml.
+    pub scenario: PathBuf,
+    /// Controller: csmc, adaptive-t2, pt2fasmc or pt2fasmc-type1.
+    #[arg(long, short)]
+    pub controller: Variant,
+    /// Output directory (DIR/<controller>/timeseries.csv, events.csv, DIR/summary.json).
+    #[arg(long, short)]
+    pub out: PathBuf,
+}
+
 /// Arguments of `mmuav-sim compare`.
 #[derive(Debug, clap::Args)]
-pub struct CompareArgs {}
+pub struct CompareArgs {
+    /// Scenario file (TOML), e.g. scenarios/scenario2.toml.
+    pub scenario: PathBuf,
+    /// Output directory (one sub-directory per controller, summary.json, plots/).
+    #[arg(long, short)]
+    pub out: PathBuf,
+    /// Do not draw the plots.
+    #[arg(long)]
+    pub no_plots: bool,
+}
+
 /// Arguments of `mmuav-sim plot`.
 #[derive(Debug, clap::Args)]
 pub struct PlotArgs {}
 
-pub fn run(_a: RunArgs) -> Result<(), String> {
-    Err("run is not built yet".into())
+fn mkdir(p: &Path) -> Result<(), String> {
+    std::fs::create_dir_all(p).map_err(|e| format!("cannot create {}: {e}", p.display()))
 }
-pub fn compare(_a: CompareArgs) -> Result<(), String> {
-    Err("compare is not built yet".into())
+
+pub fn run(a: RunArgs) -> Result<(), String> {
+    let sc = Scenario::load(&a.scenario).map_err(|e| e.to_string())?;
+    mkdir(&a.out)?;
+    let s = runner::run_controller(&sc, a.controller, Some(&a.out), RunOptions { progress: true })
+        .map_err(|e| e.to_string())?;
+    // Merge into an existing summary of the same scenario, so single runs add up.
+    let path = a.out.join("summary.json");
+    let mut summary = match output::read_summary(&path) {
+        Ok(old) if old.scenario == sc.name && old.duration_s == sc.duration_s => old,
+        _ => Summary {
+            scenario: sc.name.clone(),
+            duration_s: sc.duration_s,
+            controllers: Default::default(),
+        },
+    };
+    summary
+        .controllers
+        .insert(a.controller.name().to_string(), s.clone());
+    output::write_summary(&path, &summary).map_err(|e| e.to_string())?;
+    print_run(a.controller.name(), &s);
+    println!("wrote {}", a.out.display());
+    Ok(())
 }
+
+fn print_run(name: &str, s: &ControllerSummary) {
+    println!(
+        "{name}: {} steps in {:.2} s wall{}",
+        s.steps,
+        s.wall_s,
+        if s.diverged { ", DIVERGED" } else { "" }
+    );
+    println!(
+        "  ISE  x {:.4} y {:.4} z {:.4} psi {:.4} q1 {:.4} q2 {:.4}",
+        s.ise.x, s.ise.y, s.ise.z, s.ise.psi, s.ise.q1, s.ise.q2
+    );
+    println!("  J1 {:.4e}  J2 {:.4e}", s.j1, s.j2);
+}
+
+pub fn compare(a: CompareArgs) -> Result<(), String> {
+    let sc = Scenario::load(&a.scenario).map_err(|e| e.to_string())?;
+    mkdir(&a.out)?;
+    let summary = runner::compare(&sc, &Variant::ALL, Some(&a.out), RunOptions { progress: true })
+        .map_err(|e| e.to_string())?;
+    print!("{}", tables(&summary, sc.dt()));
+    if !a.no_plots {
+        draw_plots(&a.out)?;
+    }
+    println!("wrote {}", a.out.display());
+    Ok(())
+}
+
+fn draw_plots(_dir: &Path) -> Result<(), String> {
+    Ok(())
+}
+
+/// Table 6 of the paper (faulty operation): ISE, IAE, ITAE on x, y, z.
+const PAPER_TABLE6: [(&str, [[f64; 3]; 3]); 4] = [
+    ("[45]", [[1.37, 1.26, 1.08], [4.63, 3.8, 0.708], [29.36, 22.7, 9.38]]),
+    ("[46]", [[1.25, 1.14, 0.95], [3.85, 2.25, 0.910], [25.12, 18.5, 8.15]]),
+    ("[55]", [[1.13, 1.05, 0.86], [3.23, 2.05, 0.805], [21.32, 11.05, 6.43]]),
+    ("proposed", [[0.12, 0.11, 0.012], [1.34, 1.02, 0.12], [10.24, 7.21, 1.32]]),
+];
+
+/// Table 5 of the paper: J1, J2 with p = 4500.
+const PAPER_TABLE5: [(&str, f64, f64); 2] = [("CSMC", 6.13e4, 5.73e4), ("PT2ASMC", 1.03e4, 2.28e4)];
+
+/// The printed comparison in the layout of Tables 5 and 6, the paper's numbers beside ours.
+pub fn tables(s: &Summary, dt: f64) -> String {
+    use std::fmt::Write;
+    let mut o = String::new();
+    let _ = writeln!(o, "\nScenario {} ({} s)\n", s.scenario, s.duration_s);
+    let _ = writeln!(o, "Table 5: chattering energy, p = 4500 samples");
+    let _ = writeln!(o, "{:<24} {:>12} {:>12}", "Controller", "J1", "J2");
+    for (name, j1, j2) in PAPER_TABLE5 {
+        let _ = writeln!(o, "{:<24} {:>12.3e} {:>12.3e}", format!("paper {name}"), j1, j2);
+    }
+    for (name, c) in &s.controllers {
+        let _ = writeln!(
+            o,
+            "{:<24} {:>12.3e} {:>12.3e}{}",
+            format!("ours {name}"),
+            c.j1,
+            c.j2,
+            if c.diverged { "  (diverged)" } else { "" }
+        );
+    }
+    if let (Some(c), Some(p)) = (s.controllers.get("csmc"), s.controllers.get("pt2fasmc")) {
+        let _ = writeln!(
+            o,
+            "{:<24} {:>12.2} {:>12.2}   (paper: {:.2}, {:.2})",
+            "ratio CSMC/PT2FASMC",
+            c.j1 / p.j1,
+            c.j2 / p.j2,
+            6.13 / 1.03,
+            5.73 / 2.28
+        );
+    }
+    let _ = writeln!(o, "\nTable 6: performance criteria in faulty operation");
+    let _ = writeln!(
+        o,
+        "{:<6} {:<24} {:>10} {:>10} {:>10}",
+        "", "Control method", "x", "y", "z"
+    );
+    for (ci, crit) in ["ISE", "IAE", "ITAE"].iter().enumerate() {
+        for (name, vals) in PAPER_TABLE6 {
+            let v = vals[ci];
+            let _ = writeln!(
+                o,
+                "{:<6} {:<24} {:>10.4} {:>10.4} {:>10.4}",
+                crit,
+                format!("paper {name}"),
+                v[0],
+                v[1],
+                v[2]
+            );
+        }
+        for (name, c) in &s.controllers {
+            let p = [c.ise, c.iae, c.itae][ci];
+            let _ = writeln!(
+                o,
+                "{:<6} {:<24} {:>10.4} {:>10.4} {:>10.4}{}",
+                crit,
+                format!("ours {name}"),
+                p.x,
+                p.y,
+                p.z,
+                if c.diverged { "  (diverged)" } else { "" }
+            );
+        }
+    }
+    let _ = writeln!(o, "\nWall time (real-time factor = simulated s / wall s)");
+    for (name, c) in &s.controllers {
+        let sim_s = c.steps as f64 * dt;
+        let _ = writeln!(
+            o,
+            "  {name:<16} {sim_s:>7.2} s simulated in {:>7.2} s: {:>7.1} x real time",
+            c.wall_s,
+            sim_s / c.wall_s.max(1e-9)
+        );
+    }
+    o
+}
+
 pub fn plot(_a: PlotArgs) -> Result<(), String> {
     Err("plot is not built yet".into())
 }

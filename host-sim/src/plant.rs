@@ -13,7 +13,9 @@
 //! - `G1` of (10) has `g` on its second term (paper-notes 6);
 //! - `tau_r` (12) and `C_x`, `C_z` (13)-(14) use `cos/sin(q1 + q2)` like `G`: one joint-angle
 //!   convention, `q2` relative to link 1 (paper-notes 7);
-//! - `tau_r` acts on the pitch row only: the arm moves in the body x-z plane (paper-notes 13).
+//! - `tau_r` acts on the pitch row only: the arm moves in the body x-z plane (paper-notes 13);
+//! - (7) prints `sin^3`, `cos^3`: read as squares, link 2 at `q1 + q2` (as the core's
+//!   `model::body_inertia`, so "nominal" means the same in both).
 //!
 //! Paper-notes 1 and 2 concern the controller's `f(X)` (23) and `U6` (21); the plant uses
 //! model (1) itself, which has `phi_dot theta_dot` and `sin(psi)` already.
@@ -311,17 +313,19 @@ pub fn arm_kinetic_energy(p: &PlantParams, q: &[f64; 2], qd: &[f64; 2]) -> f64 {
     0.5 * (m[0][0] * qd[0] * qd[0] + 2.0 * m[0][1] * qd[0] * qd[1] + m[1][1] * qd[1] * qd[1])
 }
 
-/// Inertia moments `(I_xx, I_yy, I_zz)` of the vehicle with its arm (7), as published.
+/// Inertia moments `(I_xx, I_yy, I_zz)` of the vehicle with its arm (7), with squares for the
+/// printed cubes and link 2 at its absolute angle `q1 + q2` (the moment of inertia of a rod at
+/// angle `q` about the body axis is `m l^2 sin^2(q) / 3`; a cube could make it negative).
 pub fn vehicle_inertia(p: &PlantParams, q: &[f64; 2]) -> [f64; 3] {
-    let (s1, s2) = (q[0].sin(), q[1].sin());
-    let (c1, c2) = (q[0].cos(), q[1].cos());
+    let (s1, c1) = q[0].sin_cos();
+    let (s12, c12) = (q[0] + q[1]).sin_cos();
     let a1 = p.m1 * p.l1 * p.l1 / 3.0;
     let a2 = p.m2 * p.l2 * p.l2 / 3.0;
     let b = p.m2 * p.l1 * p.l1;
     [
-        p.ix + a1 * s1.powi(3) + a2 * s2.powi(3) + b * s1 * s1,
+        p.ix + a1 * s1 * s1 + a2 * s12 * s12 + b * s1 * s1,
         p.iy + a1 + a2 + b,
-        p.iz + a1 * c1.powi(3) + a2 * c2.powi(3) + b * c1 * c1,
+        p.iz + a1 * c1 * c1 + a2 * c12 * c12 + b * c1 * c1,
     ]
 }
 

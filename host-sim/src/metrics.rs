@@ -1,0 +1,218 @@
+//! Figures of merit: ISE, IAE, ITAE of the tracking errors (section 8, Table 6) and the
+//! chattering energies J1, J2 (104)-(105) (Table 5), and the `summary.json` they go into.
+//!
+//! Exact definitions (also in `docs/results.md`). With control period `dt`, `N` steps, step `i`
+//! at time `t_i = i dt`, tracked outputs `o in {x, y, z, psi, q1, q2}` and error
+//! `e_o(t_i) = o_d(t_i) - o(t_i)` (reference minus plant state at the start of step `i`):
+//! - `ISE_o = sum_i e_o(t_i)^2 dt`, `IAE_o = sum_i |e_o(t_i)| dt`,
+//!   `ITAE_o = sum_i t_i |e_o(t_i)| dt` (rectangle rule over every control step);
+//! - `max_abs_error_o = max_i |e_o(t_i)|`;
+//! - `J1 = 1/2 sum_{k=0}^{p-1} U(t_{i_k})^T U(t_{i_k})`, `J2 = 1/2 sum_k tau^T tau` at the
+//!   `p` evenly spaced steps `i_k = floor(k N / p)`, `k = 0..p-1`, where `U = [U1..U4]` and
+//!   `tau = [tau1, tau2]` are what the controller commanded at that step (`Command::u`, the
+//!   allocated `U` of (6), and `Command::tau`), in N m and N. With `p = 4500` over 45 s at
+//!   1 kHz this is every 10th step (every 10 ms).
+//!
+//! Angles (psi, q1, q2) enter in radians.
+
+use crate::sim::StepRecord;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// The six tracked outputs, in the order of the error arrays.
+pub const OUTPUTS: [&str; 6] = ["x", "y", "z", "psi", "q1", "q2"];
+
+/// One figure per tracked output.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PerOutput {
+    /// x, m-based.
+    pub x: f64,
+    /// y.
+    pub y: f64,
+    /// z.
+    pub z: f64,
+    /// psi (rad-based).
+    pub psi: f64,
+    /// q1 (rad-based).
+    pub q1: f64,
+    /// q2 (rad-based).
+    pub q2: f64,
+}
+
+impl PerOutput {
+    fn from_array(a: [f64; 6]) -> Self {
+        Self {
+            x: a[0],
+            y: a[1],
+            z: a[2],
+            psi: a[3],
+            q1: a[4],
+            q2: a[5],
+        }
+    }
+
+    /// As an array in [`OUTPUTS`] order.
+    pub fn to_array(&self) -> [f64; 6] {
+        [self.x, self.y, self.z, self.psi, self.q1, self.q2]
+    }
+}
+
+/// The figures of one controller on one scenario (the schema of `summary.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerSummary {
+    /// Integral of squared error.
+    pub ise: PerOutput,
+    /// Integral of absolute error.
+    pub iae: PerOutput,
+    /// Integral of time times absolute error.
+    pub itae: PerOutput,
+    /// (104).
+    pub j1: f64,
+    /// (105).
+    pub j2: f64,
+    /// Largest absolute error.
+    pub max_abs_error: PerOutput,
+    /// Whether the run left the envelope or went non-finite (and was stopped).
+    pub diverged: bool,
+    /// Control steps simulated.
+    pub steps: u64,
+    /// Wall-clock time of the run, s.
+    pub wall_s: f64,
+}
+
+/// `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Summary {
+    /// Scenario name.
+    pub scenario: String,
+    /// Scenario duration, s.
+    pub duration_s: f64,
+    /// By controller name (`Variant::name()`).
+    pub controllers: BTreeMap<String, ControllerSummary>,
+}
+
+/// Accumulates the figures over the steps of one run.
+#[derive(Debug, Clone)]
+pub struct Accumulator {
+    dt: f64,
+    total_steps: u64,
+    p: u64,
+    next_k: u64,
+    ise: [f64; 6],
+    iae: [f64; 6],
+    itae: [f64; 6],
+    max_abs: [f64; 6],
+    j1: f64,
+    j2: f64,
+    steps: u64,
+}
+
+impl Accumulator {
+    /// For a run of `total_steps` steps of `dt` with `p` chattering samples.
+    pub fn new(dt: f64, total_steps: u64, p: u64) -> Self {
+        Self {
+            dt,
+            total_steps: total_steps.max(1),
+            p: p.max(1),
+            next_k: 0,
+            ise: [0.0; 6],
+            iae: [0.0; 6],
+            itae: [0.0; 6],
+            max_abs: [0.0; 6],
+            j1: 0.0,
+            j2: 0.0,
+            steps: 0,
+        }
+    }
+
+    /// The tracking errors `o_d - o` of a record, [`OUTPUTS`] order.
+    pub fn errors(r: &StepRecord) -> [f64; 6] {
+        let d = r.reference.outputs();
+        let s = &r.state;
+        let o = [
+            s.position[0],
+            s.position[1],
+            s.position[2],
+            s.attitude[2],
+            s.joint[0],
+            s.joint[1],
+        ];
+        [0, 1, 2, 3, 4, 5].map(|i| d[i] - o[i])
+    }
+
+    /// Add one step.
+    pub fn push(&mut self, r: &StepRecord) {
+        let e = Self::errors(r);
+        for i in 0..6 {
+            let a = e[i].abs();
+            self.ise[i] += e[i] * e[i] * self.dt;
+            self.iae[i] += a * self.dt;
+            self.itae[i] += r.t * a * self.dt;
+            self.max_abs[i] = self.max_abs[i].max(a);
+        }
+        if self.next_k < self.p && r.step == self.next_k * self.total_steps / self.p {
+            let u = &r.command.u;
+            let tau = &r.command.tau;
+            self.j1 += 0.5 * u.iter().map(|&v| (v as f64) * (v as f64)).sum::<f64>();
+            self.j2 += 0.5 * tau.iter().map(|&v| (v as f64) * (v as f64)).sum::<f64>();
+            self.next_k += 1;
+        }
+        self.steps += 1;
+    }
+
+    /// Number of chattering samples taken so far.
+    pub fn samples(&self) -> u64 {
+        self.next_k
+    }
+
+    /// The summary of the run.
+    pub fn finish(&self, diverged: bool, wall_s: f64) -> ControllerSummary {
+        ControllerSummary {
+            ise: PerOutput::from_array(self.ise),
+            iae: PerOutput::from_array(self.iae),
+            itae: PerOutput::from_array(self.itae),
+            j1: self.j1,
+            j2: self.j2,
+            max_abs_error: PerOutput::from_array(self.max_abs),
+            diverged,
+            steps: self.steps,
+            wall_s,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn constant_error_and_input_give_closed_forms() {
+        // 45 s at 1 kHz, error 0.1 m on x, U = [0, 0, 0, 10], tau = [1, 1].
+        let n = 45_000;
+        let mut acc = Accumulator::new(1e-3, n, 4500);
+        for i in 0..n {
+            let mut r = StepRecord {
+                step: i,
+                t: i as f64 * 1e-3,
+                ..Default::default()
+            };
+            r.reference.position[0].v = 0.1;
+            r.command.u = [0.0, 0.0, 0.0, 10.0];
+            r.command.tau = [1.0, 1.0];
+            acc.push(&r);
+        }
+        let s = acc.finish(false, 0.0);
+        assert_eq!(acc.samples(), 4500);
+        assert!((s.ise.x - 0.01 * 45.0).abs() < 1e-9);
+        assert!((s.iae.x - 0.1 * 45.0).abs() < 1e-9);
+        // sum t_i dt ~ T^2/2 (minus half a step)
+        assert!((s.itae.x - 0.1 * (45.0f64 * 45.0 / 2.0)).abs() < 0.01);
+        assert!((s.j1 - 0.5 * 100.0 * 4500.0).abs() < 1e-6);
+        assert!((s.j2 - 0.5 * 2.0 * 4500.0).abs() < 1e-6);
+        assert_eq!(s.ise.y, 0.0);
+        assert!((s.max_abs_error.x - 0.1).abs() < 1e-12);
+    }
+}

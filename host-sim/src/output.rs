@@ -1,0 +1,174 @@
+//! Run output files (the contract the plots and the tests read):
+//! `DIR/<controller>/timeseries.csv` (one row per `record_every` control steps, header
+//! [`TIMESERIES_HEADER`]), `DIR/<controller>/events.csv` ([`EVENTS_HEADER`]) and
+//! `DIR/summary.json` ([`crate::metrics::Summary`]).
+//!
+//! Columns: the state and reference at the start of the step; `u1..u4` the `U` the controller
+//! commanded (`Command::u`), `u5, u6` its virtual controls, `tau1, tau2` the commanded joint
+//! torques; `f1..f6` the rotor forces really produced (after rotor faults and limits); `s_*` the
+//! sliding variables, `dhat_*` the observer's estimates, `d_*` the true disturbances (103);
+//! `status` the core's status bits. Angles rad, forces N, torques N m.
+
+use crate::metrics::Summary;
+use crate::sim::{Event, StepRecord};
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::Path;
+
+/// Header of `timeseries.csv`.
+pub const TIMESERIES_HEADER: [&str; 64] = [
+    "t", "x", "y", "z", "phi", "theta", "psi", "x_d", "y_d", "z_d", "psi_d", "phi_d", "theta_d",
+    "q1", "q2", "q1_d", "q2_d", "vx", "vy", "vz", "phi_dot", "theta_dot", "psi_dot", "q1_dot",
+    "q2_dot", "u1", "u2", "u3", "u4", "u5", "u6", "tau1", "tau2", "f1", "f2", "f3", "f4", "f5",
+    "f6", "s_phi", "s_theta", "s_psi", "s_z", "s_x", "s_y", "s_q1", "s_q2", "dhat_1", "dhat_2",
+    "dhat_3", "dhat_4", "dhat_5", "dhat_6", "dhat_71", "dhat_72", "d_1", "d_2", "d_3", "d_4",
+    "d_5", "d_6", "d_71", "d_72", "status",
+];
+
+/// Header of `events.csv`.
+pub const EVENTS_HEADER: [&str; 5] = ["t", "kind", "target", "magnitude", "description"];
+
+/// Error writing output.
+#[derive(Debug, thiserror::Error)]
+pub enum OutputError {
+    /// File system.
+    #[error("{path}: {source}")]
+    Io {
+        /// Path.
+        path: String,
+        /// Cause.
+        source: std::io::Error,
+    },
+    /// CSV.
+    #[error("{path}: {source}")]
+    Csv {
+        /// Path.
+        path: String,
+        /// Cause.
+        source: csv::Error,
+    },
+    /// JSON.
+    #[error("{path}: {source}")]
+    Json {
+        /// Path.
+        path: String,
+        /// Cause.
+        source: serde_json::Error,
+    },
+}
+
+/// Writes `timeseries.csv`.
+#[derive(Debug)]
+pub struct TimeseriesWriter {
+    w: csv::Writer<BufWriter<File>>,
+    path: String,
+}
+
+impl TimeseriesWriter {
+    /// Create the file and write the header.
+    pub fn create(path: &Path) -> Result<Self, OutputError> {
+        let p = path.display().to_string();
+        let f = File::create(path).map_err(|source| OutputError::Io {
+            path: p.clone(),
+            source,
+        })?;
+        let mut w = csv::Writer::from_writer(BufWriter::new(f));
+        w.write_record(TIMESERIES_HEADER)
+            .map_err(|source| OutputError::Csv {
+                path: p.clone(),
+                source,
+            })?;
+        Ok(Self { w, path: p })
+    }
+
+    /// One row.
+    pub fn write(&mut self, r: &StepRecord) -> Result<(), OutputError> {
+        let s = &r.state;
+        let c = &r.command;
+        let rf = &r.reference;
+        let mut row: Vec<String> = Vec::with_capacity(64);
+        let mut push = |v: f64| row.push(format!("{v:.9e}"));
+        push(r.t);
+        s.position.iter().for_each(|&v| push(v));
+        s.attitude.iter().for_each(|&v| push(v));
+        rf.position.iter().for_each(|a| push(a.v));
+        push(rf.yaw.v);
+        c.attitude_ref.iter().for_each(|&v| push(v as f64));
+        s.joint.iter().for_each(|&v| push(v));
+        rf.joint.iter().for_each(|a| push(a.v));
+        s.velocity.iter().for_each(|&v| push(v));
+        s.attitude_rate.iter().for_each(|&v| push(v));
+        s.joint_rate.iter().for_each(|&v| push(v));
+        c.u.iter().for_each(|&v| push(v as f64));
+        c.u_virtual.iter().for_each(|&v| push(v as f64));
+        c.tau.iter().for_each(|&v| push(v as f64));
+        r.rotor_forces.iter().for_each(|&v| push(v));
+        c.diag.sliding.iter().for_each(|&v| push(v as f64));
+        c.diag.disturbance_estimate.iter().for_each(|&v| push(v as f64));
+        r.disturbance.iter().for_each(|&v| push(v));
+        row.push(c.status.0.to_string());
+        self.w.write_record(&row).map_err(|source| OutputError::Csv {
+            path: self.path.clone(),
+            source,
+        })
+    }
+
+    /// Flush to disk.
+    pub fn finish(mut self) -> Result<(), OutputError> {
+        self.w.flush().map_err(|source| OutputError::Io {
+            path: self.path.clone(),
+            source,
+        })
+    }
+}
+
+/// Write `events.csv`.
+pub fn write_events(path: &Path, events: &[Event]) -> Result<(), OutputError> {
+    let p = path.display().to_string();
+    let csv_err = |source| OutputError::Csv {
+        path: p.clone(),
+        source,
+    };
+    let mut w = csv::Writer::from_path(path).map_err(csv_err)?;
+    w.write_record(EVENTS_HEADER).map_err(csv_err)?;
+    for e in events {
+        w.write_record([
+            format!("{:.6}", e.t),
+            e.kind.clone(),
+            e.target.clone(),
+            format!("{}", e.magnitude),
+            e.description.clone(),
+        ])
+        .map_err(csv_err)?;
+    }
+    w.flush().map_err(|source| OutputError::Io {
+        path: p.clone(),
+        source,
+    })
+}
+
+/// Read `summary.json`.
+pub fn read_summary(path: &Path) -> Result<Summary, OutputError> {
+    let p = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|source| OutputError::Io {
+        path: p.clone(),
+        source,
+    })?;
+    serde_json::from_str(&text).map_err(|source| OutputError::Json { path: p, source })
+}
+
+/// Write `summary.json` (pretty-printed).
+pub fn write_summary(path: &Path, s: &Summary) -> Result<(), OutputError> {
+    let p = path.display().to_string();
+    let text = serde_json::to_string_pretty(s).map_err(|source| OutputError::Json {
+        path: p.clone(),
+        source,
+    })?;
+    let mut f = File::create(path).map_err(|source| OutputError::Io {
+        path: p.clone(),
+        source,
+    })?;
+    f.write_all(text.as_bytes())
+        .and_then(|_| f.write_all(b"\n"))
+        .map_err(|source| OutputError::Io { path: p, source })
+}

@@ -1,0 +1,762 @@
+//! The closed loop: the flight core's [`Controller`] (f32, through its `step`, exactly as the
+//! firmware runs it) against the f64 [`plant`](crate::plant), with the faults, parameter
+//! changes, disturbances and sensor noise of a [`Scenario`].
+//!
+//! One [`Simulation::step`] is one control period `dt`:
+//! 1. scheduled events due at `t` take effect (faults start, parameters change, disturbances
+//!    start) and are logged;
+//! 2. the reference at `t` and the measurement of the state at `t` (plus seeded noise) go to
+//!    `Controller::step(dt, ..)`;
+//! 3. the six commanded rotor forces pass through the rotor faults and the rotor force limits,
+//!    the forward map (6) turns them into the `U1..U4` the rotors really produce, and the
+//!    channel faults (2)-(3) of Table 1 act on `U1..U4` and `tau1, tau2`;
+//! 4. the plant is integrated over `dt` by `substeps` RK4 steps with that input held (ZOH) and
+//!    the disturbances (103) evaluated at the RK4 stage times;
+//! 5. the state is checked against the scenario's envelope: a run that leaves it, or goes
+//!    non-finite, is stopped and reported by [`Simulation::diverged`] (no panic, no NaN).
+
+use crate::faults::{disturbance_103, RotorFault};
+use crate::plant::{self, ModelSwitches, PlantInput, PlantParams, PlantState};
+use crate::scenario::{AxisGenerator, AxisValue, Scenario};
+use mmuav_core::controller::{Controller, ControllerConfig, Variant};
+use mmuav_core::signals::{Command, Measurement, Reference};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Why a simulation could not be built or changed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    /// The scenario is invalid.
+    #[error("invalid scenario: {0}")]
+    Scenario(String),
+    /// The controller rejected its configuration.
+    #[error("controller configuration: {0}")]
+    Controller(String),
+    /// A rotor index outside 0..6.
+    #[error("rotor index {0} out of range 0..6")]
+    RotorIndex(usize),
+    /// An impossible fault.
+    #[error("invalid fault: {0}")]
+    Fault(String),
+}
+
+/// The reference of one step in f64, with the derivatives the controller needs.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ReferenceSample {
+    /// `[x_d, y_d, z_d]` and derivatives.
+    pub position: [AxisValue; 3],
+    /// `psi_d` and derivatives.
+    pub yaw: AxisValue,
+    /// `[q1_d, q2_d]` (rad) and derivatives.
+    pub joint: [AxisValue; 2],
+}
+
+impl ReferenceSample {
+    /// The six tracked outputs `[x_d, y_d, z_d, psi_d, q1_d, q2_d]`.
+    pub fn outputs(&self) -> [f64; 6] {
+        [
+            self.position[0].v,
+            self.position[1].v,
+            self.position[2].v,
+            self.yaw.v,
+            self.joint[0].v,
+            self.joint[1].v,
+        ]
+    }
+
+    fn axes(&self) -> [AxisValue; 6] {
+        [
+            self.position[0],
+            self.position[1],
+            self.position[2],
+            self.yaw,
+            self.joint[0],
+            self.joint[1],
+        ]
+    }
+
+    fn from_axes(a: [AxisValue; 6]) -> Self {
+        Self {
+            position: [a[0], a[1], a[2]],
+            yaw: a[3],
+            joint: [a[4], a[5]],
+        }
+    }
+
+    /// The f32 [`Reference`] the core takes.
+    pub fn to_core(&self) -> Reference {
+        let f = |v: f64| v as f32;
+        Reference {
+            position: self.position.map(|a| f(a.v)),
+            velocity: self.position.map(|a| f(a.d)),
+            acceleration: self.position.map(|a| f(a.dd)),
+            yaw: f(self.yaw.v),
+            yaw_rate: f(self.yaw.d),
+            yaw_acceleration: f(self.yaw.dd),
+            joint: self.joint.map(|a| f(a.v)),
+            joint_rate: self.joint.map(|a| f(a.d)),
+            joint_acceleration: self.joint.map(|a| f(a.dd)),
+        }
+    }
+}
+
+/// A set point to hold (the gateway's position/yaw/arm targets).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct HoldTarget {
+    /// `[x, y, z]`, m.
+    pub position: [f64; 3],
+    /// Yaw, rad.
+    pub yaw: f64,
+    /// `[q1, q2]`, rad.
+    pub joint: [f64; 2],
+}
+
+/// Where the reference comes from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ReferenceSource {
+    /// The scenario's trajectory at the current time.
+    Scenario,
+    /// Go to and hold a set point, smoothed by a critically damped second-order filter.
+    Hold(HoldTarget),
+}
+
+/// Natural frequency of the filter that smooths a [`ReferenceSource::Hold`] target, rad/s.
+pub const HOLD_FILTER_WN: f64 = 1.0;
+
+/// Everything about one control step (the state and reference at its start, what was
+/// commanded and what the actuators really produced during it).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StepRecord {
+    /// Index of the step (0 for the first).
+    pub step: u64,
+    /// Time at the start of the step, s.
+    pub t: f64,
+    /// Plant state at `t`.
+    pub state: PlantState,
+    /// Reference at `t`.
+    pub reference: ReferenceSample,
+    /// What the controller commanded.
+    pub command: Command,
+    /// Rotor forces really produced (after rotor faults and limits), N.
+    pub rotor_forces: [f64; 6],
+    /// `U1f..U4f` acting on the plant (after (6) and the channel faults).
+    pub u_applied: [f64; 4],
+    /// `tau_1f, tau_2f` acting on the arm.
+    pub tau_applied: [f64; 2],
+    /// The true disturbances (103) at `t`: `d_1..d_6, d_71, d_72`.
+    pub disturbance: [f64; 8],
+    /// Whether the vehicle was armed.
+    pub armed: bool,
+}
+
+/// Something that happened during a run (for `events.csv`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Event {
+    /// Time, s.
+    pub t: f64,
+    /// `actuator_fault`, `rotor_fault`, `parameter_change`, `disturbance`, `divergence`, `armed`.
+    pub kind: String,
+    /// What it acts on (channel, rotor, parameter).
+    pub target: String,
+    /// Its size (fault magnitude, new parameter value, disturbance scale).
+    pub magnitude: f64,
+    /// In words.
+    pub description: String,
+}
+
+#[derive(Debug, Clone)]
+struct Pending {
+    t: f64,
+    action: Action,
+}
+
+#[derive(Debug, Clone)]
+enum Action {
+    Note(Event),
+    Parameter(String, f64, Event),
+    Rotor(usize, RotorFault, Event),
+}
+
+#[derive(Debug, Clone, Copy)]
+struct ActiveRotorFault {
+    fault: RotorFault,
+    stuck_at: f64,
+}
+
+/// The closed-loop simulation of one controller on one scenario.
+#[derive(Debug)]
+pub struct Simulation {
+    scenario: Scenario,
+    controller: Controller,
+    params: PlantParams,
+    switches: ModelSwitches,
+    state: PlantState,
+    step_index: u64,
+    dt: f64,
+    axes: [AxisGenerator; 6],
+    source: ReferenceSource,
+    hold: [[f64; 2]; 6],
+    last_ref: ReferenceSample,
+    pending: Vec<Pending>,
+    events: Vec<Event>,
+    rotor_faults: [Option<ActiveRotorFault>; 6],
+    last_forces: [f64; 6],
+    rng: ChaCha8Rng,
+    armed: bool,
+    diverged: Option<String>,
+    last: StepRecord,
+}
+
+fn plant_to_core(p: &PlantParams, cfg: &mut ControllerConfig) {
+    let c = &mut cfg.physical;
+    c.m = p.m as f32;
+    c.m1 = p.m1 as f32;
+    c.m2 = p.m2 as f32;
+    c.ix = p.ix as f32;
+    c.iy = p.iy as f32;
+    c.iz = p.iz as f32;
+    c.i1 = p.i1 as f32;
+    c.i2 = p.i2 as f32;
+    c.l = p.l as f32;
+    c.l1 = p.l1 as f32;
+    c.l2 = p.l2 as f32;
+    c.g = p.g as f32;
+    c.c_v = p.c_v as f32;
+    c.f_max = p.rotor_force_max as f32;
+    c.friction = p.friction as f32;
+}
+
+impl Simulation {
+    /// A simulation of `variant` on `scenario`, at the scenario's initial state, armed.
+    ///
+    /// The controller gets the scenario's nominal plant parameters (what the designer knows;
+    /// later parameter changes are not told to it) and the scenario's `controller.params`.
+    pub fn new(scenario: &Scenario, variant: Variant) -> Result<Simulation, SimError> {
+        scenario
+            .validate()
+            .map_err(|e| SimError::Scenario(e.to_string()))?;
+        let mut cfg = ControllerConfig::default();
+        plant_to_core(&scenario.plant, &mut cfg);
+        for (k, v) in &scenario.controller.params {
+            cfg.set_param(k, *v)
+                .map_err(|e| SimError::Controller(format!("controller.params.{k}: {e}")))?;
+        }
+        let controller =
+            Controller::new(variant, &cfg).map_err(|e| SimError::Controller(format!("{e:?}")))?;
+        let k = scenario.reference.joint_unit.to_rad();
+        let r = &scenario.reference;
+        let axes = [
+            AxisGenerator::new(&r.x, 1.0),
+            AxisGenerator::new(&r.y, 1.0),
+            AxisGenerator::new(&r.z, 1.0),
+            AxisGenerator::new(&r.psi, 1.0),
+            AxisGenerator::new(&r.q1, k),
+            AxisGenerator::new(&r.q2, k),
+        ];
+        let mut pending = Vec::new();
+        for f in &scenario.faults {
+            pending.push(Pending {
+                t: f.start_s,
+                action: Action::Note(Event {
+                    t: f.start_s,
+                    kind: "actuator_fault".into(),
+                    target: f.channel.name().into(),
+                    magnitude: f.magnitude,
+                    description: format!("{} on {}", f.kind.name(), f.channel.name()),
+                }),
+            });
+        }
+        for f in &scenario.rotor_faults {
+            let idx = f.rotor as usize - 1;
+            pending.push(Pending {
+                t: f.start_s,
+                action: Action::Rotor(
+                    idx,
+                    f.fault,
+                    Event {
+                        t: f.start_s,
+                        kind: "rotor_fault".into(),
+                        target: format!("rotor{}", f.rotor),
+                        magnitude: match f.fault {
+                            RotorFault::Scale(v) | RotorFault::Bias(v) => v,
+                            _ => 0.0,
+                        },
+                        description: format!("rotor {} {}", f.rotor, f.fault.describe()),
+                    },
+                ),
+            });
+        }
+        for c in &scenario.parameter_changes {
+            let nominal = scenario.plant.get(&c.parameter).unwrap_or(f64::NAN);
+            let v = c.value.unwrap_or_else(|| nominal * c.factor.unwrap_or(1.0));
+            pending.push(Pending {
+                t: c.start_s,
+                action: Action::Parameter(
+                    c.parameter.clone(),
+                    v,
+                    Event {
+                        t: c.start_s,
+                        kind: "parameter_change".into(),
+                        target: c.parameter.clone(),
+                        magnitude: v,
+                        description: format!("{} {} -> {}", c.parameter, nominal, v),
+                    },
+                ),
+            });
+        }
+        if scenario.disturbance.enabled {
+            pending.push(Pending {
+                t: scenario.disturbance.start_s,
+                action: Action::Note(Event {
+                    t: scenario.disturbance.start_s,
+                    kind: "disturbance".into(),
+                    target: "alpha_1..alpha_7".into(),
+                    magnitude: scenario.disturbance.scale,
+                    description: "external disturbances (103) start".into(),
+                }),
+            });
+        }
+        pending.sort_by(|a, b| a.t.total_cmp(&b.t));
+        let switches = ModelSwitches {
+            ground: scenario.options.ground,
+            ..Default::default()
+        };
+        let state = scenario.initial_state();
+        let mut sim = Simulation {
+            scenario: scenario.clone(),
+            controller,
+            params: scenario.plant,
+            switches,
+            state,
+            step_index: 0,
+            dt: scenario.dt(),
+            axes,
+            source: ReferenceSource::Scenario,
+            hold: [[0.0; 2]; 6],
+            last_ref: ReferenceSample::default(),
+            pending,
+            events: Vec::new(),
+            rotor_faults: [None; 6],
+            last_forces: [0.0; 6],
+            rng: ChaCha8Rng::seed_from_u64(scenario.noise.seed),
+            armed: true,
+            diverged: None,
+            last: StepRecord::default(),
+        };
+        sim.last.state = state;
+        sim.last.armed = true;
+        Ok(sim)
+    }
+
+    /// Simulated time, s (the start of the next step).
+    pub fn time(&self) -> f64 {
+        self.step_index as f64 * self.dt
+    }
+
+    /// Control period, s.
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// Number of steps done.
+    pub fn steps(&self) -> u64 {
+        self.step_index
+    }
+
+    /// True once the scenario's duration has been simulated.
+    pub fn finished(&self) -> bool {
+        self.step_index >= self.scenario.total_steps()
+    }
+
+    /// The scenario.
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    /// The plant state now.
+    pub fn plant(&self) -> &PlantState {
+        &self.state
+    }
+
+    /// The plant parameters now (after any scheduled change).
+    pub fn plant_params(&self) -> &PlantParams {
+        &self.params
+    }
+
+    /// The record of the last step (the initial state before the first).
+    pub fn last_record(&self) -> &StepRecord {
+        &self.last
+    }
+
+    /// The command of the last step.
+    pub fn last_command(&self) -> &Command {
+        &self.last.command
+    }
+
+    /// The controller.
+    pub fn controller(&self) -> &Controller {
+        &self.controller
+    }
+
+    /// The controller, to change parameters or tell it about failed rotors.
+    pub fn controller_mut(&mut self) -> &mut Controller {
+        &mut self.controller
+    }
+
+    /// Why the run was stopped, if it diverged.
+    pub fn diverged(&self) -> Option<&str> {
+        self.diverged.as_deref()
+    }
+
+    /// Every event so far.
+    pub fn events(&self) -> &[Event] {
+        &self.events
+    }
+
+    /// Arm or disarm. Disarmed: rotors and joints produce nothing and the controller is not
+    /// stepped; arming again resets the controller (no adaptation wound up on the ground).
+    pub fn set_armed(&mut self, armed: bool) {
+        if armed && !self.armed {
+            self.controller.reset();
+        }
+        if armed != self.armed {
+            self.events.push(Event {
+                t: self.time(),
+                kind: "armed".into(),
+                target: String::new(),
+                magnitude: if armed { 1.0 } else { 0.0 },
+                description: if armed { "armed" } else { "disarmed" }.into(),
+            });
+        }
+        self.armed = armed;
+    }
+
+    /// Whether armed.
+    pub fn armed(&self) -> bool {
+        self.armed
+    }
+
+    /// Switch the ground plane at `z = 0` on or off.
+    pub fn set_ground(&mut self, on: bool) {
+        self.switches.ground = on;
+    }
+
+    /// Set the plant state (e.g. to start on the ground).
+    pub fn set_plant_state(&mut self, s: PlantState) {
+        self.state = s;
+        self.last.state = s;
+    }
+
+    /// Choose where the reference comes from. A [`ReferenceSource::Hold`] target is approached
+    /// from the current reference by a critically damped filter ([`HOLD_FILTER_WN`]).
+    pub fn set_reference(&mut self, source: ReferenceSource) {
+        if let ReferenceSource::Hold(_) = source {
+            let start = if self.step_index == 0 {
+                let s = &self.state;
+                [
+                    s.position[0],
+                    s.position[1],
+                    s.position[2],
+                    s.attitude[2],
+                    s.joint[0],
+                    s.joint[1],
+                ]
+                .map(|v| [v, 0.0])
+            } else if matches!(self.source, ReferenceSource::Hold(_)) {
+                self.hold
+            } else {
+                self.last_ref.axes().map(|a| [a.v, a.d])
+            };
+            self.hold = start;
+        }
+        self.source = source;
+    }
+
+    /// Inject a rotor fault now (`rotor` 0..6, F1..F6 of (6)).
+    pub fn inject_rotor_fault(&mut self, rotor: usize, f: RotorFault) -> Result<(), SimError> {
+        if rotor >= 6 {
+            return Err(SimError::RotorIndex(rotor));
+        }
+        f.validate().map_err(SimError::Fault)?;
+        self.apply_rotor_fault(rotor, f);
+        self.events.push(Event {
+            t: self.time(),
+            kind: "rotor_fault".into(),
+            target: format!("rotor{}", rotor + 1),
+            magnitude: match f {
+                RotorFault::Scale(v) | RotorFault::Bias(v) => v,
+                _ => 0.0,
+            },
+            description: format!("rotor {} {} (injected)", rotor + 1, f.describe()),
+        });
+        Ok(())
+    }
+
+    /// Clear the fault of a rotor.
+    pub fn clear_rotor_fault(&mut self, rotor: usize) -> Result<(), SimError> {
+        if rotor >= 6 {
+            return Err(SimError::RotorIndex(rotor));
+        }
+        self.rotor_faults[rotor] = None;
+        Ok(())
+    }
+
+    fn apply_rotor_fault(&mut self, rotor: usize, fault: RotorFault) {
+        self.rotor_faults[rotor] = Some(ActiveRotorFault {
+            fault,
+            stuck_at: self.last_forces[rotor],
+        });
+    }
+
+    /// What the controller sees now: the state in f32, plus the scenario's seeded noise.
+    pub fn measurement(&self) -> Measurement {
+        self.measure(None)
+    }
+
+    fn measure(&self, rng: Option<&mut ChaCha8Rng>) -> Measurement {
+        let s = &self.state;
+        let n = &self.scenario.noise;
+        let mut m = Measurement {
+            attitude: s.attitude.map(|v| v as f32),
+            attitude_rate: s.attitude_rate.map(|v| v as f32),
+            position: s.position.map(|v| v as f32),
+            velocity: s.velocity.map(|v| v as f32),
+            joint: s.joint.map(|v| v as f32),
+            joint_rate: s.joint_rate.map(|v| v as f32),
+        };
+        if let Some(rng) = rng {
+            let mut add = |xs: &mut [f32], std: f64| {
+                if std > 0.0 {
+                    for x in xs {
+                        *x += (std * gaussian(rng)) as f32;
+                    }
+                }
+            };
+            add(&mut m.attitude, n.attitude);
+            add(&mut m.attitude_rate, n.attitude_rate);
+            add(&mut m.position, n.position);
+            add(&mut m.velocity, n.velocity);
+            add(&mut m.joint, n.joint);
+            add(&mut m.joint_rate, n.joint_rate);
+        }
+        m
+    }
+
+    fn reference_at(&mut self, t: f64) -> ReferenceSample {
+        // The scenario's generators always advance, so switching back stays on the trajectory.
+        let traj = ReferenceSample::from_axes(
+            [0, 1, 2, 3, 4, 5].map(|i| self.axes[i].sample(t, self.dt)),
+        );
+        match self.source {
+            ReferenceSource::Scenario => traj,
+            ReferenceSource::Hold(h) => {
+                let target = [
+                    h.position[0],
+                    h.position[1],
+                    h.position[2],
+                    h.yaw,
+                    h.joint[0],
+                    h.joint[1],
+                ];
+                let wn = HOLD_FILTER_WN;
+                let mut out = [AxisValue::default(); 6];
+                for i in 0..6 {
+                    let [r, rd] = self.hold[i];
+                    let rdd = wn * wn * (target[i] - r) - 2.0 * wn * rd;
+                    out[i] = AxisValue { v: r, d: rd, dd: rdd };
+                    let rd2 = rd + self.dt * rdd;
+                    self.hold[i] = [r + self.dt * rd2, rd2];
+                }
+                ReferenceSample::from_axes(out)
+            }
+        }
+    }
+
+    fn disturbance(&self, t: f64) -> [f64; 8] {
+        let d = &self.scenario.disturbance;
+        if d.enabled && t >= d.start_s {
+            disturbance_103(t, d.scale)
+        } else {
+            [0.0; 8]
+        }
+    }
+
+    fn fire_events(&mut self, t: f64) {
+        // Events due within half a step of t fire now (times need not fall on the grid).
+        let due = t + 0.5 * self.dt;
+        while let Some(p) = self.pending.first() {
+            if p.t > due {
+                break;
+            }
+            let p = self.pending.remove(0);
+            match p.action {
+                Action::Note(e) => self.events.push(e),
+                Action::Parameter(name, v, e) => {
+                    self.params.set(&name, v);
+                    self.events.push(e);
+                }
+                Action::Rotor(i, f, e) => {
+                    self.apply_rotor_fault(i, f);
+                    self.events.push(e);
+                }
+            }
+        }
+    }
+
+    fn channel_faults(&self, t: f64) -> ([f64; 6], [f64; 6]) {
+        let mut k = [1.0; 6];
+        let mut b = [0.0; 6];
+        for f in &self.scenario.faults {
+            let (ki, bi) = f.gain_and_bias(t + 0.5 * self.dt);
+            let i = f.channel.index();
+            k[i] *= ki;
+            b[i] += bi;
+        }
+        (k, b)
+    }
+
+    /// One control period. After divergence it does nothing and returns the last record.
+    pub fn step(&mut self) -> &StepRecord {
+        if self.diverged.is_some() {
+            return &self.last;
+        }
+        let t = self.time();
+        self.fire_events(t);
+        let reference = self.reference_at(t);
+        let mut rng = self.rng.clone();
+        let meas = self.measure(Some(&mut rng));
+        self.rng = rng;
+
+        let (command, forces, u, tau) = if self.armed {
+            let cmd = self
+                .controller
+                .step(self.dt as f32, &meas, &reference.to_core());
+            let p = &self.params;
+            let mut f = [0.0; 6];
+            for (i, fi) in f.iter_mut().enumerate() {
+                let c = cmd.rotor_forces[i] as f64;
+                let v = match self.rotor_faults[i] {
+                    Some(a) => a.fault.apply(c, a.stuck_at),
+                    None => c,
+                };
+                *fi = if v.is_finite() {
+                    v.clamp(p.rotor_force_min, p.rotor_force_max)
+                } else {
+                    p.rotor_force_min
+                };
+            }
+            let u_rot = plant::rotor_forward(p, &f);
+            let (k, b) = self.channel_faults(t);
+            let u = [0, 1, 2, 3].map(|i| k[i] * u_rot[i] + b[i]);
+            let tau = [0, 1].map(|j| {
+                let c = cmd.tau[j] as f64;
+                k[4 + j] * if c.is_finite() { c } else { 0.0 } + b[4 + j]
+            });
+            (cmd, f, u, tau)
+        } else {
+            let mut cmd = self.last.command;
+            cmd.u = [0.0; 4];
+            cmd.u_virtual = [0.0; 2];
+            cmd.tau = [0.0; 2];
+            cmd.rotor_forces = [0.0; 6];
+            (cmd, [0.0; 6], [0.0; 4], [0.0; 2])
+        };
+        self.last_forces = forces;
+
+        let disturbance = self.disturbance(t);
+        let record = StepRecord {
+            step: self.step_index,
+            t,
+            state: self.state,
+            reference,
+            command,
+            rotor_forces: forces,
+            u_applied: u,
+            tau_applied: tau,
+            disturbance,
+            armed: self.armed,
+        };
+
+        let input = PlantInput { u, tau };
+        let n = self.scenario.timing.substeps;
+        let h = self.dt / n as f64;
+        let mut s = self.state;
+        {
+            let dist = |tt: f64| self.disturbance(tt);
+            for i in 0..n {
+                s = plant::rk4_step(
+                    &self.params,
+                    &self.switches,
+                    &s,
+                    &input,
+                    t + i as f64 * h,
+                    h,
+                    &dist,
+                );
+            }
+        }
+        self.state = s;
+        self.step_index += 1;
+        self.last_ref = reference;
+        self.last = record;
+        if let Some(why) = self.check_envelope(&reference) {
+            let t_end = self.time();
+            log::warn!("run diverged at t = {t_end:.3} s: {why}");
+            self.events.push(Event {
+                t: t_end,
+                kind: "divergence".into(),
+                target: String::new(),
+                magnitude: 0.0,
+                description: why.clone(),
+            });
+            self.diverged = Some(why);
+        }
+        &self.last
+    }
+
+    fn check_envelope(&self, r: &ReferenceSample) -> Option<String> {
+        let s = &self.state;
+        let e = &self.scenario.envelope;
+        if !s.is_finite() {
+            return Some("plant state became non-finite".into());
+        }
+        let c = &self.last.command;
+        if !(c.u.iter().chain(&c.tau).chain(&c.rotor_forces)).all(|v| v.is_finite()) {
+            return Some("controller output non-finite".into());
+        }
+        let ep = (0..3)
+            .map(|i| (s.position[i] - r.position[i].v).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        if ep > e.max_position_error_m {
+            return Some(format!(
+                "position error {ep:.3} m > {} m",
+                e.max_position_error_m
+            ));
+        }
+        let tilt = s.attitude[0].abs().max(s.attitude[1].abs());
+        if tilt > e.max_tilt_rad {
+            return Some(format!("tilt {tilt:.3} rad > {} rad", e.max_tilt_rad));
+        }
+        let speed = s.velocity.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if speed > e.max_speed_m_s {
+            return Some(format!("speed {speed:.3} m/s > {} m/s", e.max_speed_m_s));
+        }
+        let rate = s
+            .attitude_rate
+            .iter()
+            .chain(&s.joint_rate)
+            .fold(0.0f64, |a, v| a.max(v.abs()));
+        if rate > e.max_rate_rad_s {
+            return Some(format!("rate {rate:.3} rad/s > {} rad/s", e.max_rate_rad_s));
+        }
+        None
+    }
+}
+
+/// A standard normal sample (Box-Muller).
+fn gaussian(rng: &mut ChaCha8Rng) -> f64 {
+    let u1: f64 = rng.random::<f64>().max(1e-300);
+    let u2: f64 = rng.random::<f64>();
+    (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+}
