@@ -14,7 +14,7 @@ pub struct RunArgs {
     /// Scenario file (TOML), e.g. scenarios/scenario2.toml.
     pub scenario: PathBuf,
     /// Controller: csmc, adaptive-t2, pt2fasmc or pt2fasmc-type1.
-    #[arg(long, short)]
+    #[arg(long, short, value_parser = parse_variant)]
     pub controller: Variant,
     /// Output directory (DIR/<controller>/timeseries.csv, events.csv, DIR/summary.json).
     #[arg(long, short)]
@@ -38,6 +38,16 @@ pub struct CompareArgs {
 #[derive(Debug, clap::Args)]
 pub struct PlotArgs {}
 
+fn parse_variant(s: &str) -> Result<Variant, String> {
+    Variant::ALL
+        .into_iter()
+        .find(|v| v.name() == s)
+        .ok_or_else(|| {
+            let names: Vec<&str> = Variant::ALL.iter().map(|v| v.name()).collect();
+            format!("unknown controller `{s}` (one of {})", names.join(", "))
+        })
+}
+
 fn mkdir(p: &Path) -> Result<(), String> {
     std::fs::create_dir_all(p).map_err(|e| format!("cannot create {}: {e}", p.display()))
 }
@@ -45,8 +55,13 @@ fn mkdir(p: &Path) -> Result<(), String> {
 pub fn run(a: RunArgs) -> Result<(), String> {
     let sc = Scenario::load(&a.scenario).map_err(|e| e.to_string())?;
     mkdir(&a.out)?;
-    let s = runner::run_controller(&sc, a.controller, Some(&a.out), RunOptions { progress: true })
-        .map_err(|e| e.to_string())?;
+    let s = runner::run_controller(
+        &sc,
+        a.controller,
+        Some(&a.out),
+        RunOptions { progress: true },
+    )
+    .map_err(|e| e.to_string())?;
     // Merge into an existing summary of the same scenario, so single runs add up.
     let path = a.out.join("summary.json");
     let mut summary = match output::read_summary(&path) {
@@ -83,8 +98,13 @@ fn print_run(name: &str, s: &ControllerSummary) {
 pub fn compare(a: CompareArgs) -> Result<(), String> {
     let sc = Scenario::load(&a.scenario).map_err(|e| e.to_string())?;
     mkdir(&a.out)?;
-    let summary = runner::compare(&sc, &Variant::ALL, Some(&a.out), RunOptions { progress: true })
-        .map_err(|e| e.to_string())?;
+    let summary = runner::compare(
+        &sc,
+        &Variant::ALL,
+        Some(&a.out),
+        RunOptions { progress: true },
+    )
+    .map_err(|e| e.to_string())?;
     print!("{}", tables(&summary, sc.dt()));
     if !a.no_plots {
         draw_plots(&a.out)?;
@@ -99,10 +119,26 @@ fn draw_plots(_dir: &Path) -> Result<(), String> {
 
 /// Table 6 of the paper (faulty operation): ISE, IAE, ITAE on x, y, z.
 const PAPER_TABLE6: [(&str, [[f64; 3]; 3]); 4] = [
-    ("[45]", [[1.37, 1.26, 1.08], [4.63, 3.8, 0.708], [29.36, 22.7, 9.38]]),
-    ("[46]", [[1.25, 1.14, 0.95], [3.85, 2.25, 0.910], [25.12, 18.5, 8.15]]),
-    ("[55]", [[1.13, 1.05, 0.86], [3.23, 2.05, 0.805], [21.32, 11.05, 6.43]]),
-    ("proposed", [[0.12, 0.11, 0.012], [1.34, 1.02, 0.12], [10.24, 7.21, 1.32]]),
+    (
+        "[45]",
+        [[1.37, 1.26, 1.08], [4.63, 3.8, 0.708], [29.36, 22.7, 9.38]],
+    ),
+    (
+        "[46]",
+        [[1.25, 1.14, 0.95], [3.85, 2.25, 0.910], [25.12, 18.5, 8.15]],
+    ),
+    (
+        "[55]",
+        [
+            [1.13, 1.05, 0.86],
+            [3.23, 2.05, 0.805],
+            [21.32, 11.05, 6.43],
+        ],
+    ),
+    (
+        "proposed",
+        [[0.12, 0.11, 0.012], [1.34, 1.02, 0.12], [10.24, 7.21, 1.32]],
+    ),
 ];
 
 /// Table 5 of the paper: J1, J2 with p = 4500.
@@ -116,7 +152,13 @@ pub fn tables(s: &Summary, dt: f64) -> String {
     let _ = writeln!(o, "Table 5: chattering energy, p = 4500 samples");
     let _ = writeln!(o, "{:<24} {:>12} {:>12}", "Controller", "J1", "J2");
     for (name, j1, j2) in PAPER_TABLE5 {
-        let _ = writeln!(o, "{:<24} {:>12.3e} {:>12.3e}", format!("paper {name}"), j1, j2);
+        let _ = writeln!(
+            o,
+            "{:<24} {:>12.3e} {:>12.3e}",
+            format!("paper {name}"),
+            j1,
+            j2
+        );
     }
     for (name, c) in &s.controllers {
         let _ = writeln!(

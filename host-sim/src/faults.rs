@@ -208,6 +208,8 @@ impl RotorFault {
 
 /// The external disturbances (103) at time `t` (absolute time), scaled by `scale`:
 /// `[alpha_1..alpha_6, alpha_71, alpha_72]`.
+// The paper prints 1.5708, not pi/2; we keep its number.
+#[allow(clippy::approx_constant)]
 pub fn disturbance_103(t: f64, scale: f64) -> [f64; 8] {
     use std::f64::consts::PI;
     let a7 = 5.0 * (0.4 * t).cos() + 1.0;

@@ -6,7 +6,15 @@
 //! - [`plant`]: the f64 model (1), (5)-(14) with the typos fixed, RK4 with a held input.
 //! - [`faults`]: the actuator faults of Table 1, rotor faults and the disturbances (103).
 //! - [`scenario`]: scenario files (TOML) and the reference generator.
+//! - [`sim`]: the closed loop [`sim::Simulation`] (controller f32, plant f64, faults, noise).
+//! - [`metrics`]: ISE/IAE/ITAE, J1/J2 (104)-(105) and `summary.json`.
+//! - [`output`]: the run output files (`timeseries.csv`, `events.csv`, `summary.json`).
+//! - [`runner`]: whole runs of one controller or all of them.
 
 pub mod faults;
+pub mod metrics;
+pub mod output;
 pub mod plant;
+pub mod runner;
 pub mod scenario;
+pub mod sim;

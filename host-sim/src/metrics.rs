@@ -146,9 +146,9 @@ impl Accumulator {
     /// Add one step.
     pub fn push(&mut self, r: &StepRecord) {
         let e = Self::errors(r);
-        for i in 0..6 {
-            let a = e[i].abs();
-            self.ise[i] += e[i] * e[i] * self.dt;
+        for (i, &ei) in e.iter().enumerate() {
+            let a = ei.abs();
+            self.ise[i] += ei * ei * self.dt;
             self.iae[i] += a * self.dt;
             self.itae[i] += r.t * a * self.dt;
             self.max_abs[i] = self.max_abs[i].max(a);

@@ -17,12 +17,70 @@ use std::path::Path;
 
 /// Header of `timeseries.csv`.
 pub const TIMESERIES_HEADER: [&str; 64] = [
-    "t", "x", "y", "z", "phi", "theta", "psi", "x_d", "y_d", "z_d", "psi_d", "phi_d", "theta_d",
-    "q1", "q2", "q1_d", "q2_d", "vx", "vy", "vz", "phi_dot", "theta_dot", "psi_dot", "q1_dot",
-    "q2_dot", "u1", "u2", "u3", "u4", "u5", "u6", "tau1", "tau2", "f1", "f2", "f3", "f4", "f5",
-    "f6", "s_phi", "s_theta", "s_psi", "s_z", "s_x", "s_y", "s_q1", "s_q2", "dhat_1", "dhat_2",
-    "dhat_3", "dhat_4", "dhat_5", "dhat_6", "dhat_71", "dhat_72", "d_1", "d_2", "d_3", "d_4",
-    "d_5", "d_6", "d_71", "d_72", "status",
+    "t",
+    "x",
+    "y",
+    "z",
+    "phi",
+    "theta",
+    "psi",
+    "x_d",
+    "y_d",
+    "z_d",
+    "psi_d",
+    "phi_d",
+    "theta_d",
+    "q1",
+    "q2",
+    "q1_d",
+    "q2_d",
+    "vx",
+    "vy",
+    "vz",
+    "phi_dot",
+    "theta_dot",
+    "psi_dot",
+    "q1_dot",
+    "q2_dot",
+    "u1",
+    "u2",
+    "u3",
+    "u4",
+    "u5",
+    "u6",
+    "tau1",
+    "tau2",
+    "f1",
+    "f2",
+    "f3",
+    "f4",
+    "f5",
+    "f6",
+    "s_phi",
+    "s_theta",
+    "s_psi",
+    "s_z",
+    "s_x",
+    "s_y",
+    "s_q1",
+    "s_q2",
+    "dhat_1",
+    "dhat_2",
+    "dhat_3",
+    "dhat_4",
+    "dhat_5",
+    "dhat_6",
+    "dhat_71",
+    "dhat_72",
+    "d_1",
+    "d_2",
+    "d_3",
+    "d_4",
+    "d_5",
+    "d_6",
+    "d_71",
+    "d_72",
+    "status",
 ];
 
 /// Header of `events.csv`.
@@ -104,13 +162,18 @@ impl TimeseriesWriter {
         c.tau.iter().for_each(|&v| push(v as f64));
         r.rotor_forces.iter().for_each(|&v| push(v));
         c.diag.sliding.iter().for_each(|&v| push(v as f64));
-        c.diag.disturbance_estimate.iter().for_each(|&v| push(v as f64));
+        c.diag
+            .disturbance_estimate
+            .iter()
+            .for_each(|&v| push(v as f64));
         r.disturbance.iter().for_each(|&v| push(v));
         row.push(c.status.0.to_string());
-        self.w.write_record(&row).map_err(|source| OutputError::Csv {
-            path: self.path.clone(),
-            source,
-        })
+        self.w
+            .write_record(&row)
+            .map_err(|source| OutputError::Csv {
+                path: self.path.clone(),
+                source,
+            })
     }
 
     /// Flush to disk.

@@ -95,10 +95,7 @@ pub fn run_controller(
         w.finish()?;
     }
     if let Some(d) = dir {
-        output::write_events(
-            &d.join(variant.name()).join("events.csv"),
-            sim.events(),
-        )?;
+        output::write_events(&d.join(variant.name()).join("events.csv"), sim.events())?;
     }
     Ok(acc.finish(sim.diverged().is_some(), wall))
 }

@@ -18,7 +18,8 @@
 use crate::faults::{disturbance_103, RotorFault};
 use crate::plant::{self, ModelSwitches, PlantInput, PlantParams, PlantState};
 use crate::scenario::{AxisGenerator, AxisValue, Scenario};
-use mmuav_core::controller::{Controller, ControllerConfig, Variant};
+use mmuav_core::controller::{Controller, Variant};
+use mmuav_core::params::ControllerConfig;
 use mmuav_core::signals::{Command, Measurement, Reference};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -544,9 +545,8 @@ impl Simulation {
 
     fn reference_at(&mut self, t: f64) -> ReferenceSample {
         // The scenario's generators always advance, so switching back stays on the trajectory.
-        let traj = ReferenceSample::from_axes(
-            [0, 1, 2, 3, 4, 5].map(|i| self.axes[i].sample(t, self.dt)),
-        );
+        let traj =
+            ReferenceSample::from_axes([0, 1, 2, 3, 4, 5].map(|i| self.axes[i].sample(t, self.dt)));
         match self.source {
             ReferenceSource::Scenario => traj,
             ReferenceSource::Hold(h) => {
@@ -563,7 +563,11 @@ impl Simulation {
                 for i in 0..6 {
                     let [r, rd] = self.hold[i];
                     let rdd = wn * wn * (target[i] - r) - 2.0 * wn * rd;
-                    out[i] = AxisValue { v: r, d: rd, dd: rdd };
+                    out[i] = AxisValue {
+                        v: r,
+                        d: rd,
+                        dd: rdd,
+                    };
                     let rd2 = rd + self.dt * rdd;
                     self.hold[i] = [r + self.dt * rd2, rd2];
                 }
@@ -759,4 +763,161 @@ fn gaussian(rng: &mut ChaCha8Rng) -> f64 {
     let u1: f64 = rng.random::<f64>().max(1e-300);
     let u2: f64 = rng.random::<f64>();
     (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scenario2() -> Scenario {
+        Scenario::load(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../scenarios/scenario2.toml"
+        ))
+        .unwrap()
+    }
+
+    #[test]
+    fn applied_u_is_what_the_rotors_produce_with_channel_faults() {
+        let sc = scenario2();
+        let mut sim = Simulation::new(&sc, Variant::Pt2fasmc).unwrap();
+        sim.inject_rotor_fault(2, RotorFault::Scale(0.5)).unwrap();
+        sim.inject_rotor_fault(4, RotorFault::Off).unwrap();
+        let p = sc.plant;
+        let mut seen_u4_fault = false;
+        for _ in 0..25_000 {
+            let r = *sim.step();
+            if sim.diverged().is_some() {
+                break;
+            }
+            let cmd = r.command.rotor_forces.map(|v| v as f64);
+            assert_eq!(r.rotor_forces[4], 0.0);
+            let want2 = (0.5 * cmd[2]).clamp(p.rotor_force_min, p.rotor_force_max);
+            assert!((r.rotor_forces[2] - want2).abs() < 1e-12);
+            for f in r.rotor_forces {
+                assert!((p.rotor_force_min..=p.rotor_force_max).contains(&f));
+            }
+            let u = plant::rotor_forward(sim.plant_params(), &r.rotor_forces);
+            // Scenario 2: k = 0.75 on U1 from 5 s, 0.8 on U4 from 20 s.
+            let k1 = if r.t + 0.5e-3 >= 5.0 { 0.75 } else { 1.0 };
+            let k4 = if r.t + 0.5e-3 >= 20.0 { 0.8 } else { 1.0 };
+            assert!((r.u_applied[0] - k1 * u[0]).abs() < 1e-9);
+            assert!((r.u_applied[3] - k4 * u[3]).abs() < 1e-9);
+            seen_u4_fault |= k4 < 1.0;
+        }
+        let kinds: Vec<&str> = sim.events().iter().map(|e| e.kind.as_str()).collect();
+        assert!(kinds.contains(&"rotor_fault"));
+        if sim.time() > 5.1 {
+            assert!(kinds.contains(&"actuator_fault"));
+        }
+        let _ = seen_u4_fault;
+    }
+
+    #[test]
+    fn mass_change_happens_at_its_time() {
+        let sc = scenario2();
+        let mut sim = Simulation::new(&sc, Variant::Csmc).unwrap();
+        while sim.time() < 4.999 && sim.diverged().is_none() {
+            sim.step();
+        }
+        assert_eq!(sim.plant_params().m, 3.2);
+        sim.step();
+        sim.step();
+        if sim.diverged().is_none() {
+            assert!((sim.plant_params().m - 3.2 * 1.9).abs() < 1e-12);
+            assert!((sim.plant_params().m2 - 0.22 * 1.7).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn a_vehicle_with_its_rotors_off_is_reported_diverged_not_a_panic() {
+        let sc = scenario2();
+        let mut sim = Simulation::new(&sc, Variant::Pt2fasmc).unwrap();
+        for i in 0..6 {
+            sim.inject_rotor_fault(i, RotorFault::Off).unwrap();
+        }
+        let mut n = 0;
+        while !sim.finished() && sim.diverged().is_none() {
+            sim.step();
+            n += 1;
+        }
+        // Free fall (and no pitch authority against the arm's reaction): it must leave the
+        // envelope within a few seconds (20 m of free fall takes 2 s).
+        assert!(
+            sim.diverged().is_some(),
+            "free fall must leave the envelope"
+        );
+        assert!(n < 5_000, "{n}");
+        let before = *sim.last_record();
+        sim.step();
+        assert_eq!(
+            *sim.last_record(),
+            before,
+            "a diverged run does not advance"
+        );
+        assert_eq!(sim.events().last().unwrap().kind, "divergence");
+        assert!(sim.inject_rotor_fault(6, RotorFault::Off).is_err());
+    }
+
+    #[test]
+    fn disarmed_on_the_ground_nothing_moves() {
+        let mut sc = scenario2();
+        sc.options.ground = true;
+        sc.initial.position = [0.0; 3];
+        let mut sim = Simulation::new(&sc, Variant::Pt2fasmc).unwrap();
+        sim.set_armed(false);
+        sim.set_reference(ReferenceSource::Hold(HoldTarget::default()));
+        for _ in 0..2000 {
+            let r = sim.step();
+            assert_eq!(r.rotor_forces, [0.0; 6]);
+            assert_eq!(r.tau_applied, [0.0; 2]);
+        }
+        assert_eq!(sim.plant().position, [0.0; 3]);
+        assert!(sim.diverged().is_none());
+    }
+
+    #[test]
+    fn noise_is_seeded() {
+        let mut sc = scenario2();
+        sc.noise.position = 0.01;
+        sc.noise.attitude = 0.001;
+        let run = |sc: &Scenario| {
+            let mut sim = Simulation::new(sc, Variant::Csmc).unwrap();
+            for _ in 0..500 {
+                sim.step();
+            }
+            *sim.plant()
+        };
+        let a = run(&sc);
+        assert_eq!(a, run(&sc));
+        sc.noise.seed += 1;
+        assert_ne!(a, run(&sc));
+    }
+
+    #[test]
+    fn hold_reference_moves_smoothly_to_the_target() {
+        let mut sc = scenario2();
+        sc.faults.clear();
+        sc.parameter_changes.clear();
+        sc.disturbance.enabled = false;
+        let mut sim = Simulation::new(&sc, Variant::Pt2fasmc).unwrap();
+        sim.set_reference(ReferenceSource::Hold(HoldTarget {
+            position: [0.0, 0.0, 2.0],
+            yaw: 0.0,
+            joint: [0.0, 0.0],
+        }));
+        let r0 = sim.step().reference;
+        assert!(
+            (r0.position[2].v - 1.0).abs() < 1e-9,
+            "starts where the vehicle is"
+        );
+        let mut last = r0;
+        for _ in 0..20_000 {
+            assert!(sim.diverged().is_none(), "{:?}", sim.diverged());
+            let r = sim.step().reference;
+            assert!((r.position[2].v - last.position[2].v).abs() < 1e-3);
+            last = r;
+        }
+        assert!((last.position[2].v - 2.0).abs() < 0.01);
+    }
 }
