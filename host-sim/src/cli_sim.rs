@@ -144,10 +144,35 @@ const PAPER_TABLE6: [(&str, [[f64; 3]; 3]); 4] = [
 /// Table 5 of the paper: J1, J2 with p = 4500.
 const PAPER_TABLE5: [(&str, f64, f64); 2] = [("CSMC", 6.13e4, 5.73e4), ("PT2ASMC", 1.03e4, 2.28e4)];
 
+/// The controllers of a summary in `Variant::ALL` order, then any others.
+fn ordered(s: &Summary) -> Vec<(&str, &ControllerSummary)> {
+    let mut v: Vec<(&str, &ControllerSummary)> = Variant::ALL
+        .iter()
+        .filter_map(|x| s.controllers.get_key_value(x.name()))
+        .map(|(k, c)| (k.as_str(), c))
+        .collect();
+    for (k, c) in &s.controllers {
+        if !v.iter().any(|(n, _)| n == k) {
+            v.push((k.as_str(), c));
+        }
+    }
+    v
+}
+
+/// A number in 10 columns: fixed point down to 1e-3, scientific below.
+fn num(v: f64) -> String {
+    if v != 0.0 && v.abs() < 1e-3 {
+        format!("{v:>10.2e}")
+    } else {
+        format!("{v:>10.4}")
+    }
+}
+
 /// The printed comparison in the layout of Tables 5 and 6, the paper's numbers beside ours.
 pub fn tables(s: &Summary, dt: f64) -> String {
     use std::fmt::Write;
     let mut o = String::new();
+    let ctrls = ordered(s);
     let _ = writeln!(o, "\nScenario {} ({} s)\n", s.scenario, s.duration_s);
     let _ = writeln!(o, "Table 5: chattering energy, p = 4500 samples");
     let _ = writeln!(o, "{:<24} {:>12} {:>12}", "Controller", "J1", "J2");
@@ -160,14 +185,18 @@ pub fn tables(s: &Summary, dt: f64) -> String {
             j2
         );
     }
-    for (name, c) in &s.controllers {
+    for &(name, c) in &ctrls {
         let _ = writeln!(
             o,
             "{:<24} {:>12.3e} {:>12.3e}{}",
             format!("ours {name}"),
             c.j1,
             c.j2,
-            if c.diverged { "  (diverged)" } else { "" }
+            if c.diverged {
+                "  (diverged: sums up to the stop)"
+            } else {
+                ""
+            }
         );
     }
     if let (Some(c), Some(p)) = (s.controllers.get("csmc"), s.controllers.get("pt2fasmc")) {
@@ -200,22 +229,22 @@ pub fn tables(s: &Summary, dt: f64) -> String {
                 v[2]
             );
         }
-        for (name, c) in &s.controllers {
+        for &(name, c) in &ctrls {
             let p = [c.ise, c.iae, c.itae][ci];
             let _ = writeln!(
                 o,
-                "{:<6} {:<24} {:>10.4} {:>10.4} {:>10.4}{}",
+                "{:<6} {:<24} {} {} {}{}",
                 crit,
                 format!("ours {name}"),
-                p.x,
-                p.y,
-                p.z,
+                num(p.x),
+                num(p.y),
+                num(p.z),
                 if c.diverged { "  (diverged)" } else { "" }
             );
         }
     }
     let _ = writeln!(o, "\nWall time (real-time factor = simulated s / wall s)");
-    for (name, c) in &s.controllers {
+    for &(name, c) in &ctrls {
         let sim_s = c.steps as f64 * dt;
         let _ = writeln!(
             o,
