@@ -8,7 +8,11 @@ pub struct RunArgs {}
 pub struct CompareArgs {}
 /// Arguments of `mmuav-sim plot`.
 #[derive(Debug, clap::Args)]
-pub struct PlotArgs {}
+pub struct PlotArgs {
+    /// Run directory of `run` or `compare` (holding `<controller>/timeseries.csv`); the figures
+    /// are written to `DIR/plots/`.
+    pub dir: std::path::PathBuf,
+}
 
 pub fn run(_a: RunArgs) -> Result<(), String> {
     Err("run is not built yet".into())
@@ -16,6 +20,11 @@ pub fn run(_a: RunArgs) -> Result<(), String> {
 pub fn compare(_a: CompareArgs) -> Result<(), String> {
     Err("compare is not built yet".into())
 }
-pub fn plot(_a: PlotArgs) -> Result<(), String> {
-    Err("plot is not built yet".into())
+/// `mmuav-sim plot DIR`: redraws the paper's figures from the files of an earlier run.
+pub fn plot(a: PlotArgs) -> Result<(), String> {
+    let files = mmuav_sim::plots::draw_all(&a.dir).map_err(|e| e.to_string())?;
+    for f in &files {
+        println!("{}", f.display());
+    }
+    Ok(())
 }
