@@ -3,5 +3,4 @@
 //! Closes the loop between the flight core (`mmuav-core`, f32, exactly as on the MCU) and an f64
 //! model of the hexacopter with its two-link arm.
 
-/// The paper's figures (PNG and SVG) drawn from the files of a run.
 pub mod plots;

@@ -554,7 +554,8 @@ fn longest<'a>(runs: &'a [Run], col: &str) -> Option<&'a Run> {
 
 const FONT: &str = "sans-serif";
 const REF_COLOR: RGBColor = RGBColor(0, 0, 0);
-const GRID_COLOR: RGBColor = RGBColor(225, 225, 225);
+const GRID_COLOR: RGBColor = RGBColor(215, 215, 215);
+const LIGHT_GRID_COLOR: RGBColor = RGBColor(240, 240, 240);
 const EVENT_COLOR: RGBColor = RGBColor(120, 120, 120);
 const PAPER_COLOR: RGBColor = RGBColor(150, 150, 150);
 /// Palette of controllers beyond the four known ones.
@@ -686,7 +687,12 @@ type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::Er
 
 trait Figure {
     fn size(&self) -> (u32, u32);
-    fn render<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB>;
+    /// `bitmap`: the target is the PNG rasteriser (see [`draw_polyline`]).
+    fn render<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        bitmap: bool,
+    ) -> DrawResult<DB>;
 }
 
 fn save<F: Figure>(fig: &F, dir: &Path, stem: &str) -> Result<Vec<PathBuf>, PlotError> {
@@ -698,13 +704,13 @@ fn save<F: Figure>(fig: &F, dir: &Path, stem: &str) -> Result<Vec<PathBuf>, Plot
     };
     {
         let root = BitMapBackend::new(&png, fig.size()).into_drawing_area();
-        fig.render(&root)
+        fig.render(&root, true)
             .map_err(|e| draw_err(&png, e.to_string()))?;
         root.present().map_err(|e| draw_err(&png, e.to_string()))?;
     }
     {
         let root = SVGBackend::new(&svg, fig.size()).into_drawing_area();
-        fig.render(&root)
+        fig.render(&root, false)
             .map_err(|e| draw_err(&svg, e.to_string()))?;
         root.present().map_err(|e| draw_err(&svg, e.to_string()))?;
     }
@@ -785,25 +791,85 @@ fn finite_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - 0.06 * span, hi + 0.06 * span)
 }
 
-fn tick_label(v: f64) -> String {
+/// A tick label for an axis spanning `span`: decimals from the span, zero printed as `0`.
+fn tick_label(v: f64, span: f64) -> String {
+    let span = if span.is_finite() && span > 0.0 {
+        span
+    } else {
+        1.0
+    };
+    if v.abs() <= 1e-6 * span {
+        return "0".into();
+    }
+    let a = v.abs();
+    if a >= 1e5 || span < 1e-3 {
+        return format!("{v:.2e}");
+    }
+    let decimals = (-(span / 10.0).log10()).ceil().clamp(0.0, 6.0) as usize;
+    let s = format!("{v:.decimals$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
+}
+
+/// A number in running text (event times and magnitudes, bar values): 3 significant digits,
+/// trailing zeros dropped.
+fn number(v: f64) -> String {
     let a = v.abs();
     if a == 0.0 {
         "0".into()
     } else if !(1e-3..1e5).contains(&a) {
-        format!("{v:.1e}")
-    } else if a >= 100.0 {
-        format!("{v:.0}")
-    } else if a >= 1.0 {
-        format!("{v:.2}")
-            .trim_end_matches('0')
-            .trim_end_matches('.')
-            .into()
+        format!("{v:.2e}")
     } else {
-        format!("{v:.4}")
-            .trim_end_matches('0')
-            .trim_end_matches('.')
-            .into()
+        let decimals = (2.0 - a.log10().floor()).clamp(0.0, 6.0) as usize;
+        let s = format!("{v:.decimals$}");
+        if s.contains('.') {
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            s
+        }
     }
+}
+
+/// Draws a polyline given in backend pixels on `root`.
+///
+/// plotters rasterises lines wider than one pixel as polygons whose inner joins spike far out of
+/// the chart on the sharp reversals of a chattering signal; in a bitmap a curve is therefore drawn
+/// as four one-pixel lines offset by one pixel (a 2x2 pen). SVG keeps real 2-pixel strokes, which
+/// the viewer joins correctly.
+fn draw_polyline<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    px: &[(i32, i32)],
+    color: RGBColor,
+    dash: Dash,
+    bitmap: bool,
+) -> DrawResult<DB> {
+    let mut pts: Vec<(i32, i32)> = Vec::with_capacity(px.len());
+    for p in px {
+        if pts.last() != Some(p) {
+            pts.push(*p);
+        }
+    }
+    let (offsets, width): (&[(i32, i32)], u32) = if bitmap {
+        (&[(0, 0), (1, 0), (0, 1), (1, 1)], 1)
+    } else {
+        (&[(0, 0)], 2)
+    };
+    for (dx, dy) in offsets {
+        let shifted: Vec<(i32, i32)> = pts.iter().map(|p| (p.0 + dx, p.1 + dy)).collect();
+        match dash {
+            Dash::Solid => root.draw(&PathElement::new(shifted, color.stroke_width(width)))?,
+            Dash::Dashed => root.draw(&plotters::element::DashedPathElement::new(
+                shifted,
+                8,
+                5,
+                color.stroke_width(width),
+            ))?,
+        }
+    }
+    Ok(())
 }
 
 impl Figure for TimeFigure {
@@ -811,7 +877,11 @@ impl Figure for TimeFigure {
         self.size
     }
 
-    fn render<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
+    fn render<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        bitmap: bool,
+    ) -> DrawResult<DB> {
         let body = draw_header(root, &self.header)?;
         let rows = self.panels.len().div_ceil(self.cols.max(1));
         let areas = body.split_evenly((rows, self.cols.max(1)));
@@ -836,11 +906,20 @@ impl Figure for TimeFigure {
                 .y_desc(panel.y_label.clone())
                 .label_style(font(15))
                 .axis_desc_style(font(17))
-                .light_line_style(GRID_COLOR)
-                .bold_line_style(GRID_COLOR.mix(0.9))
-                .y_label_formatter(&|v| tick_label(*v))
-                .x_label_formatter(&|v| tick_label(*v))
+                .light_line_style(LIGHT_GRID_COLOR)
+                .bold_line_style(GRID_COLOR)
+                .y_label_formatter(&|v| tick_label(*v, y1 - y0))
+                .x_label_formatter(&|v| tick_label(*v, t1 - t0))
+                .x_max_light_lines(2)
+                .y_max_light_lines(2)
                 .draw()?;
+            let area = chart.plotting_area();
+            for c in &panel.curves {
+                for seg in segments(&c.points, |p| p.1.is_finite()) {
+                    let px: Vec<(i32, i32)> = seg.iter().map(|p| area.map_coordinate(p)).collect();
+                    draw_polyline(root, &px, c.color, c.dash, bitmap)?;
+                }
+            }
             for (n, m) in self.markers.iter().enumerate() {
                 chart.draw_series(DashedLineSeries::new(
                     vec![(m.t, y0), (m.t, y1)],
@@ -854,23 +933,6 @@ impl Figure for TimeFigure {
                     font(14).color(&m.color),
                 )))?;
             }
-            for c in &panel.curves {
-                for seg in segments(&c.points, |p| p.1.is_finite()) {
-                    match c.dash {
-                        Dash::Solid => {
-                            chart.draw_series(LineSeries::new(seg, c.color.stroke_width(2)))?;
-                        }
-                        Dash::Dashed => {
-                            chart.draw_series(DashedLineSeries::new(
-                                seg,
-                                8,
-                                5,
-                                c.color.stroke_width(2),
-                            ))?;
-                        }
-                    }
-                }
-            }
         }
         Ok(())
     }
@@ -881,7 +943,11 @@ impl Figure for PathFigure {
         (1400, 1100)
     }
 
-    fn render<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
+    fn render<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        bitmap: bool,
+    ) -> DrawResult<DB> {
         let body = draw_header(root, &self.header)?;
         let pts = || self.curves.iter().flat_map(|c| c.points.iter());
         let xr = finite_range(pts().map(|p| p.0));
@@ -905,40 +971,32 @@ impl Figure for PathFigure {
             .light_grid_style(GRID_COLOR)
             .bold_grid_style(GRID_COLOR.mix(0.9))
             .max_light_lines(4)
-            .x_formatter(&|v| tick_label(*v))
-            .y_formatter(&|v| tick_label(*v))
-            .z_formatter(&|v| tick_label(*v))
+            .x_formatter(&|v| tick_label(*v, xr.1 - xr.0))
+            .y_formatter(&|v| tick_label(*v, zr.1 - zr.0))
+            .z_formatter(&|v| tick_label(*v, yr.1 - yr.0))
             .draw()?;
+        // With this projection the x axis runs along the front-left floor edge (at y = max), the
+        // y axis along the front-right edge (at x = max) and z up the back-left corner.
         let lab = font(20);
-        chart.draw_series(std::iter::once(Text::new(
-            "x (m)",
-            (xr.1, zr.0, yr.0),
-            lab.clone(),
-        )))?;
-        chart.draw_series(std::iter::once(Text::new(
-            "y (m)",
-            (xr.0, zr.0, yr.1),
-            lab.clone(),
-        )))?;
-        chart.draw_series(std::iter::once(Text::new("z (m)", (xr.0, zr.1, yr.0), lab)))?;
+        let (xs, ys) = (xr.1 - xr.0, yr.1 - yr.0);
+        let labels = [
+            ("x (m)", (0.5 * (xr.0 + xr.1), zr.0, yr.1 + 0.22 * ys)),
+            ("y (m)", (xr.1 + 0.22 * xs, zr.0, 0.5 * (yr.0 + yr.1))),
+            ("z (m)", (xr.0, zr.1, yr.1)),
+        ];
+        for (text, at) in labels {
+            chart.draw_series(std::iter::once(Text::new(text, at, lab.clone())))?;
+        }
         for c in &self.curves {
             let finite =
                 |p: &(f64, f64, f64)| p.0.is_finite() && p.1.is_finite() && p.2.is_finite();
             for seg in segments(&c.points, finite) {
-                let seg: Vec<(f64, f64, f64)> = seg.iter().map(|p| (p.0, p.2, p.1)).collect();
-                match c.dash {
-                    Dash::Solid => {
-                        chart.draw_series(LineSeries::new(seg, c.color.stroke_width(2)))?;
-                    }
-                    Dash::Dashed => {
-                        chart.draw_series(DashedLineSeries::new(
-                            seg,
-                            8,
-                            5,
-                            c.color.stroke_width(2),
-                        ))?;
-                    }
-                }
+                let area = chart.plotting_area();
+                let px: Vec<(i32, i32)> = seg
+                    .iter()
+                    .map(|p| area.map_coordinate(&(p.0, p.2, p.1)))
+                    .collect();
+                draw_polyline(root, &px, c.color, c.dash, bitmap)?;
             }
             if let Some(p) = c.points.iter().find(|p| finite(p)) {
                 chart.draw_series(std::iter::once(Circle::new(
@@ -957,7 +1015,11 @@ impl Figure for BarFigure {
         (1800, 700)
     }
 
-    fn render<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
+    fn render<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        _bitmap: bool,
+    ) -> DrawResult<DB> {
         let body = draw_header(root, &self.header)?;
         let areas = body.split_evenly((1, 3));
         let names = ["ISE", "IAE", "ITAE"];
@@ -982,6 +1044,7 @@ impl Figure for BarFigure {
             chart
                 .configure_mesh()
                 .disable_x_mesh()
+                .y_max_light_lines(1)
                 .x_labels(7)
                 .x_desc("axis")
                 .y_desc(units[k])
@@ -997,7 +1060,7 @@ impl Figure for BarFigure {
                         String::new()
                     }
                 })
-                .y_label_formatter(&|v| tick_label(*v))
+                .y_label_formatter(&|v| tick_label(*v, top))
                 .draw()?;
             for (j, s) in self.series.iter().enumerate() {
                 for (a, v) in s.values[k].iter().enumerate() {
@@ -1010,7 +1073,7 @@ impl Figure for BarFigure {
                                 s.color.filled(),
                             )))?;
                             chart.draw_series(std::iter::once(Text::new(
-                                tick_label(*v),
+                                number(*v),
                                 (x0, (v * 1.01).min(top)),
                                 font(13).pos(plotters::style::text_anchor::Pos::new(
                                     plotters::style::text_anchor::HPos::Left,
@@ -1096,10 +1159,42 @@ impl Context<'_> {
 /// A panel spec: (title, y label, measured column, reference column).
 type PanelSpec<'a> = (&'a str, &'a str, &'a str, Option<&'a str>);
 
+/// What the dashed curves of a time figure are.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    /// No dashed curves.
+    Plain,
+    /// Dashed references.
+    Tracking,
+    /// Dashed true disturbances; all-zero estimate columns (no observer) are not drawn.
+    Disturbance,
+}
+
+/// A time figure spec: (offset from the scenario's first figure, stem, title, panels, columns,
+/// kind).
+type FigSpec<'a> = (u32, &'a str, &'a str, Vec<PanelSpec<'a>>, usize, Kind);
+
 /// Curves of one panel: each run's `col` solid; `reference` dashed, once in black when it is the
 /// same in every run, else per run in the run's colour. `skip_zero` drops all-zero columns.
 fn panel_curves(ctx: &Context, col: &str, reference: Option<&str>, skip_zero: bool) -> Vec<Curve> {
     let mut curves = Vec::new();
+    // The proposed controller is drawn last among the runs so that it stays visible.
+    let mut order: Vec<usize> = (0..ctx.runs.len()).collect();
+    order.sort_by_key(|&i| ctx.runs[i].controller == "pt2fasmc");
+    for &i in &order {
+        let r = &ctx.runs[i];
+        if let Some(y) = r.column(col) {
+            if skip_zero && y.iter().all(|v| *v == 0.0) {
+                continue;
+            }
+            curves.push(Curve {
+                color: ctx.color(i),
+                dash: Dash::Solid,
+                points: decimate(r.t(), y, MAX_DRAWN_POINTS),
+            });
+        }
+    }
+    // References on top, dashed.
     if let Some(rc) = reference {
         if same_in_all(ctx.runs, rc) {
             if let Some(r) = longest(ctx.runs, rc) {
@@ -1112,7 +1207,8 @@ fn panel_curves(ctx: &Context, col: &str, reference: Option<&str>, skip_zero: bo
                 }
             }
         } else {
-            for (i, r) in ctx.runs.iter().enumerate() {
+            for &i in &order {
+                let r = &ctx.runs[i];
                 if let Some(y) = r.column(rc) {
                     curves.push(Curve {
                         color: ctx.color(i),
@@ -1121,18 +1217,6 @@ fn panel_curves(ctx: &Context, col: &str, reference: Option<&str>, skip_zero: bo
                     });
                 }
             }
-        }
-    }
-    for (i, r) in ctx.runs.iter().enumerate() {
-        if let Some(y) = r.column(col) {
-            if skip_zero && y.iter().all(|v| *v == 0.0) {
-                continue;
-            }
-            curves.push(Curve {
-                color: ctx.color(i),
-                dash: Dash::Solid,
-                points: decimate(r.t(), y, MAX_DRAWN_POINTS),
-            });
         }
     }
     curves
@@ -1161,8 +1245,15 @@ fn time_figure(
         return None;
     }
     let rows = specs.len().div_ceil(cols) as u32;
+    let mut header = title;
+    let dashed = panels
+        .iter()
+        .any(|p| p.curves.iter().any(|c| c.dash == Dash::Dashed));
+    if !dashed {
+        header.legend.retain(|l| l.dash != Dash::Dashed);
+    }
     Some(TimeFigure {
-        header: title,
+        header,
         panels,
         cols,
         t_range: ctx.t_range,
@@ -1178,7 +1269,7 @@ fn event_label(e: &Event) -> String {
         s.push_str(&e.target);
     }
     if let Some(m) = e.magnitude {
-        s.push_str(&format!(" ({})", tick_label(m)));
+        s.push_str(&format!(" ({})", number(m)));
     }
     s
 }
@@ -1220,12 +1311,7 @@ fn build_markers(runs: &[Run]) -> (Vec<Marker>, Vec<String>) {
             }
             _ => {
                 markers.push(Marker { t, color });
-                texts.push(format!(
-                    "{} t={} s: {}",
-                    markers.len(),
-                    tick_label(t),
-                    label
-                ));
+                texts.push(format!("{} t={} s: {}", markers.len(), number(t), label));
             }
         }
     }
@@ -1346,7 +1432,7 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
         }
     };
 
-    let specs: [(u32, &str, &str, Vec<PanelSpec>, usize, bool, bool); 9] = [
+    let specs: [FigSpec; 9] = [
         (
             0,
             "position_yaw",
@@ -1358,8 +1444,7 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
                 ("yaw ψ", "ψ (rad)", "psi", Some("psi_d")),
             ],
             2,
-            false,
-            true,
+            Kind::Tracking,
         ),
         (
             1,
@@ -1372,8 +1457,7 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
                 ("joint q2", "q2 (rad)", "q2", Some("q2_d")),
             ],
             2,
-            false,
-            true,
+            Kind::Tracking,
         ),
         (
             2,
@@ -1388,8 +1472,7 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
                 ("rotor 6", "F6 (N)", "f6", None),
             ],
             2,
-            false,
-            false,
+            Kind::Plain,
         ),
         (
             3,
@@ -1402,8 +1485,7 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
                 ("U4 (thrust)", "U4 (N)", "u4", None),
             ],
             2,
-            false,
-            false,
+            Kind::Plain,
         ),
         (
             4,
@@ -1414,8 +1496,7 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
                 ("τ2 (joint 2)", "τ2 (N·m)", "tau2", None),
             ],
             1,
-            false,
-            false,
+            Kind::Plain,
         ),
         (
             5,
@@ -1428,8 +1509,7 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
                 ("α4 (z channel)", "α4 (m/s²)", "dhat_4", Some("d_4")),
             ],
             2,
-            true,
-            false,
+            Kind::Disturbance,
         ),
         (
             6,
@@ -1442,8 +1522,7 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
                 ("α72 (joint 2)", "α72 (rad/s²)", "dhat_72", Some("d_72")),
             ],
             2,
-            true,
-            false,
+            Kind::Disturbance,
         ),
         (
             8,
@@ -1456,8 +1535,7 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
                 ("s_ψ", "s_ψ (rad/s)", "s_psi", None),
             ],
             2,
-            false,
-            false,
+            Kind::Plain,
         ),
         (
             9,
@@ -1470,20 +1548,18 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
                 ("s_q2", "s_q2 (rad/s)", "s_q2", None),
             ],
             2,
-            false,
-            false,
+            Kind::Plain,
         ),
     ];
-    for (offset, stem, what, panels, cols, skip_zero, has_ref) in specs {
+    for (offset, stem, what, panels, cols, kind) in specs {
         let (stem, fig) = ctx.name(offset, stem);
-        let extra = if skip_zero {
-            truth()
-        } else if has_ref {
-            reference()
-        } else {
-            Vec::new()
+        let extra = match kind {
+            Kind::Disturbance => truth(),
+            Kind::Tracking => reference(),
+            Kind::Plain => Vec::new(),
         };
         let header = ctx.header(&fig, what, extra);
+        let skip_zero = kind == Kind::Disturbance;
         emit(time_figure(&ctx, header, &panels, cols, skip_zero), stem)?;
     }
 
@@ -1500,6 +1576,18 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
         }
         Some(v)
     };
+    let mut order: Vec<usize> = (0..runs.len()).collect();
+    order.sort_by_key(|&i| runs[i].controller == "pt2fasmc");
+    for &i in &order {
+        let r = &runs[i];
+        if let Some(p) = xyz(r, ["x", "y", "z"]) {
+            curves3.push(Curve3 {
+                color: ctx.color(i),
+                dash: Dash::Solid,
+                points: p,
+            });
+        }
+    }
     let refs = ["x_d", "y_d", "z_d"];
     if refs.iter().all(|c| same_in_all(&runs, c)) {
         if let Some(p) = longest(&runs, "x_d").and_then(|r| xyz(r, refs)) {
@@ -1510,7 +1598,8 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
             });
         }
     } else {
-        for (i, r) in runs.iter().enumerate() {
+        for &i in &order {
+            let r = &runs[i];
             if let Some(p) = xyz(r, refs) {
                 curves3.push(Curve3 {
                     color: ctx.color(i),
@@ -1520,16 +1609,12 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
             }
         }
     }
-    for (i, r) in runs.iter().enumerate() {
-        if let Some(p) = xyz(r, ["x", "y", "z"]) {
-            curves3.push(Curve3 {
-                color: ctx.color(i),
-                dash: Dash::Solid,
-                points: p,
-            });
-        }
-    }
-    let mut header = ctx.header(&fig, "3D position tracking", reference());
+    let has_ref = curves3.iter().any(|c| c.dash == Dash::Dashed);
+    let mut header = ctx.header(
+        &fig,
+        "3D position tracking",
+        if has_ref { reference() } else { Vec::new() },
+    );
     header.footer = vec!["Dots mark the start of each path; z is vertical.".into()];
     written.extend(save(
         &PathFigure {
