@@ -2,5 +2,21 @@
 //!
 //! Closes the loop between the flight core (`mmuav-core`, f32, exactly as on the MCU) and an f64
 //! model of the hexacopter with its two-link arm.
+//!
+//! - [`plant`]: the f64 model (1), (5)-(14) with the typos fixed, RK4 with a held input.
+//! - [`faults`]: the actuator faults of Table 1, rotor faults and the disturbances (103).
+//! - [`scenario`]: scenario files (TOML) and the reference generator.
+//! - [`sim`]: the closed loop [`sim::Simulation`] (controller f32, plant f64, faults, noise).
+//! - [`metrics`]: ISE/IAE/ITAE, J1/J2 (104)-(105) and `summary.json`.
+//! - [`output`]: the run output files (`timeseries.csv`, `events.csv`, `summary.json`).
+//! - [`plots`]: the paper's figures (PNG, SVG) drawn from the run output files.
+//! - [`runner`]: whole runs of one controller or all of them.
 
+pub mod faults;
+pub mod metrics;
+pub mod output;
+pub mod plant;
 pub mod plots;
+pub mod runner;
+pub mod scenario;
+pub mod sim;
