@@ -117,7 +117,13 @@ pub fn compare(a: CompareArgs) -> Result<(), String> {
     Ok(())
 }
 
-fn draw_plots(_dir: &Path) -> Result<(), String> {
+fn draw_plots(dir: &Path) -> Result<(), String> {
+    let files = mmuav_sim::plots::draw_all(dir).map_err(|e| format!("plots: {e}"))?;
+    println!(
+        "drew {} plot files in {}",
+        files.len(),
+        dir.join("plots").display()
+    );
     Ok(())
 }
 
