@@ -110,6 +110,8 @@ impl fmt::Display for UnknownVariant {
     }
 }
 
+impl core::error::Error for UnknownVariant {}
+
 impl FromStr for Variant {
     type Err = UnknownVariant;
     fn from_str(s: &str) -> Result<Self, Self::Err> {

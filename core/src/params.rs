@@ -287,6 +287,9 @@ impl fmt::Display for ConfigError {
     }
 }
 
+impl core::error::Error for ParamError {}
+impl core::error::Error for ConfigError {}
+
 impl From<ParamError> for ConfigError {
     fn from(e: ParamError) -> Self {
         ConfigError::Param(e)
