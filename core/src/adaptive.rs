@@ -330,6 +330,7 @@ mod tests {
     /// `tail` seconds, the model).
     #[allow(clippy::too_many_arguments)]
     fn run_channel(
+        m: usize,
         adaptive: bool,
         observer: bool,
         k_eff: f32,
@@ -340,15 +341,23 @@ mod tests {
         model: &mut AdaptiveModel,
     ) -> f32 {
         let gains = Gains::default();
-        let m = 1; // pitch channel: g = -1/I_yy
-        let g_nom = -1.0 / 0.0442f32;
-        let f_nom = 0.0f32;
+        // nominal input gains of the channels at hover (g_1..g_3 = -1/I, g_4 = 1/m_T,
+        // g_5 = g_6 = U4/m_T = g)
+        let g_nom = [
+            -1.0 / 0.0324f32,
+            -1.0 / 0.0442,
+            -1.0 / 0.0245,
+            1.0 / 3.62,
+            9.81,
+            9.81,
+        ][m];
+        let f_nom = [0.0f32, 0.0, 0.0, -9.81, 0.0, 0.0][m];
         let lambda = gains.lambda[m];
         let k = gains.k[m];
         let phi = gains.boundary[m];
         let surf = SlidingSurface { lambda };
         let mut obs = DisturbanceObserver::<1>::new();
-        let (mut x, mut v) = (0.0f32, 0.0f32);
+        let (mut x, mut v) = (x_offset(m), 0.0f32);
         let mut sq = 0.0f32;
         let mut n = 0usize;
         let t_end = steps as f32 * dt;
@@ -391,6 +400,15 @@ mod tests {
         libm::sqrtf(sq / n.max(1) as f32)
     }
 
+    /// Operating point of a channel's input range (z flies around 3 m).
+    fn x_offset(m: usize) -> f32 {
+        if m == 3 {
+            3.0
+        } else {
+            0.0
+        }
+    }
+
     /// Loss of effectiveness on `g` (k = 0.3) plus a constant disturbance the switching gain
     /// alone cannot reject (`|d| > k` in (36)): with the same gains and the same plant, CSMC
     /// loses the reference and the adaptive variants keep it.
@@ -398,19 +416,27 @@ mod tests {
     fn adaptive_variants_track_through_loss_of_effectiveness_where_csmc_does_not() {
         let dt = 0.01;
         let steps = 6000;
-        let d = |_t: f32| 1.5f32; // rad/s^2, above k = 1
-        let mut m0 = AdaptiveModel::new(0.8, TypeReducer::Exact).unwrap();
-        let csmc = run_channel(false, false, 0.3, d, steps, dt, 20.0, &mut m0);
-        let mut m1 = AdaptiveModel::new(0.8, TypeReducer::Exact).unwrap();
-        let ad = run_channel(true, false, 0.3, d, steps, dt, 20.0, &mut m1);
-        let mut m2 = AdaptiveModel::new(0.8, TypeReducer::Exact).unwrap();
-        let pt2 = run_channel(true, true, 0.3, d, steps, dt, 20.0, &mut m2);
-        let mut m3 = AdaptiveModel::new(1.0, TypeReducer::Exact).unwrap();
-        let pt1 = run_channel(true, true, 0.3, d, steps, dt, 20.0, &mut m3);
-        std::println!("RMS error last 20 s: csmc {csmc:.4} adaptive-t2 {ad:.4} pt2fasmc {pt2:.4} type1 {pt1:.4}");
-        assert!(csmc > 0.2, "CSMC unexpectedly tracks: {csmc}");
-        assert!(ad < 0.05 && pt2 < 0.05 && pt1 < 0.05, "{ad} {pt2} {pt1}");
-        assert!(ad < csmc / 5.0);
+        for m in 0..6 {
+            // a constant disturbance 1.5 x the switching gain, in the channel's units
+            let d = |_t: f32| 1.5f32;
+            let run = |adaptive, observer, lower| {
+                let mut model = AdaptiveModel::new(lower, TypeReducer::Exact).unwrap();
+                run_channel(m, adaptive, observer, 0.3, d, steps, dt, 20.0, &mut model)
+            };
+            let csmc = run(false, false, 0.8);
+            let ad = run(true, false, 0.8);
+            let pt2 = run(true, true, 0.8);
+            let pt1 = run(true, true, 1.0);
+            std::println!(
+                "channel {m}: RMS error last 20 s: csmc {csmc:.4} adaptive-t2 {ad:.4} pt2fasmc {pt2:.4} type1 {pt1:.4}"
+            );
+            assert!(csmc > 0.2, "channel {m}: CSMC unexpectedly tracks: {csmc}");
+            assert!(
+                ad < 0.05 && pt2 < 0.05 && pt1 < 0.05,
+                "channel {m}: {ad} {pt2} {pt1}"
+            );
+            assert!(ad < csmc / 5.0);
+        }
     }
 
     /// 10^6 steps with a sinusoidal disturbance and loss of effectiveness: every parameter
@@ -421,7 +447,9 @@ mod tests {
         let d = |t: f32| 0.5 * libm::cosf(0.5 * t) + 1.0 + 2.0 * libm::sinf(7.0 * t);
         for observer in [false, true] {
             let mut model = AdaptiveModel::new(0.8, TypeReducer::Exact).unwrap();
-            let rms = run_channel(true, observer, 0.5, d, 1_000_000, 0.01, 100.0, &mut model);
+            let rms = run_channel(
+                1, true, observer, 0.5, d, 1_000_000, 0.01, 100.0, &mut model,
+            );
             let (fmax, rmin, rmax, amax) = model.parameter_extremes();
             std::println!(
                 "observer {observer}, after 1e6 steps: |theta|max {fmax} rho [{rmin}, {rmax}] arm {amax} rms {rms}"

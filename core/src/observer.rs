@@ -112,4 +112,61 @@ mod tests {
         let sampled = (1.0 - kappa * dt).powi(n);
         assert!((sampled - libm::expf(-1.0)).abs() < 0.03);
     }
+
+    /// Sinusoidal disturbance `d = A sin(w t)`: after the transient the error is bounded by
+    /// the steady-state amplitude of `alpha_tilde_dot = -kappa alpha_tilde + d_dot`, i.e.
+    /// `A w / sqrt(kappa^2 + w^2)`, and it is not much smaller either (the bound is tight).
+    #[test]
+    fn sinusoidal_disturbance_error_matches_kappa() {
+        // the plant in f64 so the test's own rounding does not add a disturbance; the
+        // observer sees the velocity in f32 as on the flight computer
+        for (amp, w) in [(2.0f32, 1.0f32), (5.0, 2.0), (0.5, 10.0)] {
+            let (kappa, dt) = (120.0f32, 1e-3f32);
+            let mut obs = DisturbanceObserver::<1>::new();
+            let g = 2.0f32;
+            let mut v = 0.0f64;
+            let mut worst = 0.0f32;
+            let mut vmax = 0.0f32;
+            let steps = (4.0 * core::f32::consts::PI / w / dt) as usize + 200;
+            for k in 0..steps {
+                let t = k as f32 * dt;
+                let d = amp * libm::sinf(w * t);
+                let vf = v as f32;
+                vmax = vmax.max(vf.abs());
+                let a = obs.estimate(dt, &[kappa], &[vf])[0];
+                if t > 0.1 {
+                    worst = worst.max((d - a).abs());
+                }
+                let u = 0.1 * libm::cosf(t);
+                obs.update(dt, &[kappa], &[vf], &[g * u]);
+                v += dt as f64 * (g * u + d) as f64;
+            }
+            let bound = amp * w / libm::sqrtf(kappa * kappa + w * w);
+            // Euler sampling (order d_dot dt) and f32 quantisation of v (ulp(v)/dt)
+            let slack = 2.0 * amp * w * dt + 4.0 * f32::EPSILON * vmax / dt;
+            assert!(
+                worst <= bound * 1.02 + slack,
+                "A {amp} w {w}: {worst} > {bound} + {slack}"
+            );
+            assert!(worst >= bound * 0.9, "A {amp} w {w}: {worst} << {bound}");
+        }
+    }
+
+    #[test]
+    fn gain_is_capped_for_slow_loops() {
+        assert_eq!(
+            DisturbanceObserver::<1>::effective_gain(120.0, 0.001),
+            120.0
+        );
+        assert_eq!(DisturbanceObserver::<1>::effective_gain(120.0, 0.1), 10.0);
+        // at the cap the estimate of a constant disturbance is dead-beat
+        let dt = 0.1;
+        let mut obs = DisturbanceObserver::<1>::new();
+        let mut v = 0.0;
+        obs.estimate(dt, &[120.0], &[v]);
+        obs.update(dt, &[120.0], &[v], &[0.0]);
+        v += dt * 3.0;
+        let a = obs.estimate(dt, &[120.0], &[v])[0];
+        assert!((a - 3.0).abs() < 1e-5, "{a}");
+    }
 }

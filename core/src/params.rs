@@ -128,7 +128,11 @@ pub struct Gains {
     /// make `k/phi = 20 1/s`, a linear loop well inside the 100 Hz sampling.
     pub boundary: [f32; 6],
     /// **Ours**: boundary-layer widths of the arm channels, rad/s. With `k_13 = 20` a width of
-    /// 0.5 gives `k/phi = 40 1/s`.
+    /// 0.2 gives `k/phi = 100 1/s` (one step of a 100 Hz loop). With Table 4's slow
+    /// `lambda_13 = 0.1` the steady joint error is about `alpha phi / (k lambda)`, so a wider
+    /// layer costs tracking: 0.5 gave CSMC a q2 ISE of 2.34 on the fault-free Scenario 2, 0.2
+    /// gives 0.094 (`mmuav-sim run` on scenario2.toml with faults, mass change and
+    /// disturbance removed).
     pub boundary_arm: [f32; 2],
     /// **Ours**: `sign(s)` or `sat(s/phi)` in the switching terms (all variants alike).
     /// Default `Saturation`: `sign` at a 100 Hz sampling turns `k` into a limit cycle of the
@@ -178,7 +182,7 @@ impl Default for Gains {
             kappa: [120.0; 6],
             kappa_arm: [120.0, 120.0],
             boundary: [0.05; 6],
-            boundary_arm: [0.5, 0.5],
+            boundary_arm: [0.2, 0.2],
             switching: Switching::Saturation,
             tilt_max: 0.35,
             filter_omega: 15.0,
