@@ -87,7 +87,6 @@ pub struct GatewayConfig {
     pub scheduler: Scheduler,
 }
 
-
 /// What was received, accepted and dropped, by kind. Reported in STATUSTEXT on request
 /// (`mmuav-gateway` prints them at exit) and summed into SYS_STATUS.errors_comm.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]

@@ -24,5 +24,6 @@ pub mod frames;
 pub mod gateway;
 pub mod link;
 pub mod runner;
+pub mod sim_vehicle;
 pub mod streams;
 pub mod vehicle;

@@ -1,4 +1,204 @@
-//! `mmuav-gateway`: PX4-SITL-style MAVLink 2 gateway.
-fn main() {
-    println!("mmuav-gateway {}", env!("CARGO_PKG_VERSION"));
+//! `mmuav-gateway`: the simulated MMUAV as a PX4-SITL-style MAVLink 2 vehicle.
+//!
+//! ```text
+//! mmuav-gateway sitl [--scenario FILE] [--speed X|max] [--gcs CONN] [--offboard CONN]
+//!                    [--signing-key FILE] [--home LAT,LON,ALT] [--rate NAME=HZ]...
+//! ```
+//! See `docs/mavlink.md`.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+use clap::{Parser, Subcommand};
+use mmuav_core::controller::Variant;
+use mmuav_gateway::codec::parse_signing_key;
+use mmuav_gateway::frames::Home;
+use mmuav_gateway::gateway::{Envelope, Gateway, GatewayConfig};
+use mmuav_gateway::link::{Link, LinkSpec};
+use mmuav_gateway::runner::{self, Speed};
+use mmuav_gateway::sim_vehicle::{SimVehicle, DEFAULT_SCENARIO};
+use mmuav_gateway::streams::{Scheduler, Stream};
+use mmuav_sim::scenario::Scenario;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "mmuav-gateway",
+    version,
+    about = "PX4-SITL-style MAVLink 2 gateway for the simulated mmuav"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run the closed loop (plant + controller + allocation) paced to the wall clock and speak
+    /// MAVLink 2 over UDP.
+    Sitl(SitlArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct SitlArgs {
+    /// Scenario TOML (default: the built-in on-the-ground scenario, scenarios/sitl.toml).
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Controller: csmc, adaptive-t2, pt2fasmc, pt2fasmc-type1.
+    #[arg(long, default_value = "pt2fasmc")]
+    controller: String,
+    /// Simulation speed: a factor of real time (0 < X <= 1000) or `max`.
+    #[arg(long, default_value = "1")]
+    speed: String,
+    /// Ground-station link, rust-mavlink connection string.
+    #[arg(long, default_value = "udpout:127.0.0.1:14550")]
+    gcs: String,
+    /// Offboard-API link (MAVSDK, ROS), rust-mavlink connection string.
+    #[arg(long, default_value = "udpout:127.0.0.1:14540")]
+    offboard: String,
+    /// MAVLink 2 signing key: a file of 64 hex characters (or 32 raw bytes). Outgoing frames
+    /// are signed; unsigned or replayed incoming frames are refused.
+    #[arg(long)]
+    signing_key: Option<PathBuf>,
+    /// Home position LAT,LON,ALT (degrees, degrees, m AMSL).
+    #[arg(long, default_value = "47.397742,8.545594,488.0")]
+    home: String,
+    /// Stream rate NAME=HZ (0 = off), repeatable; NAME as in docs/mavlink.md, e.g. attitude=20.
+    #[arg(long = "rate", value_name = "NAME=HZ")]
+    rates: Vec<String>,
+    /// Largest |x|, |y| of a setpoint, m.
+    #[arg(long, default_value_t = 100.0)]
+    max_distance: f32,
+    /// Highest setpoint altitude, m.
+    #[arg(long, default_value_t = 50.0)]
+    max_altitude: f32,
+    /// Start at the scenario's initial state, armed and holding it, instead of disarmed on the
+    /// ground.
+    #[arg(long)]
+    airborne: bool,
+    /// Tell the controller which rotors failed (a perfect failure detector) so the allocation
+    /// redistributes; by default only the plant knows.
+    #[arg(long)]
+    tell_controller: bool,
+    /// Stop after this much simulated time, s (default: run until Ctrl-C / SIGTERM).
+    #[arg(long)]
+    duration: Option<f64>,
+}
+
+fn main() -> ExitCode {
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Sitl(a) => match sitl(a) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("mmuav-gateway: {e}");
+                ExitCode::from(2)
+            }
+        },
+    }
+}
+
+fn scheduler(rates: &[String]) -> Result<Scheduler, String> {
+    let mut s = Scheduler::default();
+    for r in rates {
+        let (name, hz) = r
+            .split_once('=')
+            .ok_or_else(|| format!("--rate `{r}`: expected NAME=HZ"))?;
+        let stream = Stream::ALL
+            .into_iter()
+            .find(|st| st.name() == name)
+            .ok_or_else(|| {
+                let names: Vec<_> = Stream::ALL.iter().map(|s| s.name()).collect();
+                format!(
+                    "--rate `{r}`: unknown stream `{name}` (one of {})",
+                    names.join(", ")
+                )
+            })?;
+        let hz: f64 = hz
+            .parse()
+            .map_err(|_| format!("--rate `{r}`: `{hz}` is not a number"))?;
+        s.set_rate(stream, hz)
+            .map_err(|e| format!("--rate `{r}`: {e}"))?;
+    }
+    Ok(s)
+}
+
+fn sitl(a: SitlArgs) -> Result<(), String> {
+    let scenario = match &a.scenario {
+        Some(p) => Scenario::load(p).map_err(|e| format!("{}: {e}", p.display()))?,
+        None => Scenario::from_toml_str(DEFAULT_SCENARIO)
+            .map_err(|e| format!("built-in scenario: {e}"))?,
+    };
+    let variant: Variant = a
+        .controller
+        .parse()
+        .map_err(|e| format!("--controller `{}`: {e:?}", a.controller))?;
+    let speed = Speed::parse(&a.speed)?;
+    let home = Home::parse(&a.home)?;
+    let signing_key = match &a.signing_key {
+        Some(p) => {
+            let bytes = std::fs::read(p).map_err(|e| format!("{}: {e}", p.display()))?;
+            Some(parse_signing_key(&bytes).map_err(|e| format!("{}: {e}", p.display()))?)
+        }
+        None => None,
+    };
+    if !(a.max_distance.is_finite() && a.max_distance > 0.0)
+        || !(a.max_altitude.is_finite() && a.max_altitude > 0.0)
+    {
+        return Err("--max-distance and --max-altitude must be positive".into());
+    }
+    let cfg = GatewayConfig {
+        home,
+        envelope: Envelope {
+            horizontal: a.max_distance,
+            max_altitude: a.max_altitude,
+            ..Envelope::default()
+        },
+        signing_key,
+        scheduler: scheduler(&a.rates)?,
+    };
+    let mut links = Vec::new();
+    for (what, s) in [("--gcs", &a.gcs), ("--offboard", &a.offboard)] {
+        let spec = LinkSpec::parse(s).map_err(|e| format!("{what}: {e}"))?;
+        links.push(Link::open(spec).map_err(|e| format!("{what}: {e}"))?);
+    }
+    let mut vehicle = SimVehicle::new(&scenario, variant, a.airborne, a.tell_controller)?;
+    let mut gw = Gateway::new(cfg);
+
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed))
+            .map_err(|e| format!("cannot install the Ctrl-C/SIGTERM handler: {e}"))?;
+    }
+    let link_list: Vec<String> = links
+        .iter()
+        .map(|l| {
+            let local = l.local_addr().map_or("?".into(), |a| a.to_string());
+            format!("{} (local {local})", l.spec())
+        })
+        .collect();
+    eprintln!(
+        "mmuav-gateway: {} on scenario `{}`, speed {}, signing {}, links: {}",
+        variant.name(),
+        scenario.name,
+        a.speed,
+        if a.signing_key.is_some() { "on" } else { "off" },
+        link_list.join(", ")
+    );
+    let report = runner::run(&mut vehicle, &mut gw, &mut links, speed, a.duration, &stop);
+    let c = gw.counters();
+    eprintln!(
+        "mmuav-gateway: stopped at t_sim = {:.3} s after {:.3} s wall ({} steps, {} lag resets, {} datagrams sent, {} send errors)",
+        report.sim_time,
+        report.wall_time,
+        report.steps,
+        report.lag_resets,
+        report.sent,
+        links.iter().map(|l| l.send_errors).sum::<u64>()
+    );
+    eprintln!("mmuav-gateway: counters {c:?}");
+    Ok(())
 }

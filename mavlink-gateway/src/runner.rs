@@ -75,6 +75,7 @@ pub fn run<V: Vehicle>(
     let mut anchor_wall = Duration::ZERO;
     let mut anchor_sim = v.state().time;
     let mut buf = vec![0u8; 65_536];
+    let mut halted = v.halted().is_some();
     let broadcast = |links: &mut [Link], frames: Vec<Vec<u8>>, now, report: &mut RunReport| {
         for f in &frames {
             for l in links.iter_mut() {
@@ -99,12 +100,17 @@ pub fn run<V: Vehicle>(
             Speed::Factor(x) => {
                 let target = anchor_sim + (now - anchor_wall).as_secs_f64() * x;
                 let deadline = Instant::now() + Duration::from_millis(20);
-                while time + 0.5 * dt <= target && Instant::now() < deadline {
+                while time + 0.5 * dt <= target && Instant::now() < deadline && !halted {
                     v.step();
                     report.steps += 1;
                     time = v.state().time;
+                    halted = v.halted().is_some();
                 }
-                if (target - time) / x > MAX_LAG.as_secs_f64() {
+                if halted {
+                    // Time stands still; keep serving the links.
+                    anchor_sim = time;
+                    anchor_wall = now;
+                } else if (target - time) / x > MAX_LAG.as_secs_f64() {
                     report.lag_resets += 1;
                     log::warn!(
                         "simulation {:.3} s behind the wall clock: dropping the backlog",
@@ -116,7 +122,8 @@ pub fn run<V: Vehicle>(
             }
             Speed::Max => {
                 let slice_end = Instant::now() + MAX_SPEED_SLICE;
-                while Instant::now() < slice_end {
+                while Instant::now() < slice_end && !halted {
+                    halted = v.halted().is_some();
                     for _ in 0..8 {
                         v.step();
                         report.steps += 1;
@@ -130,7 +137,9 @@ pub fn run<V: Vehicle>(
         if until.is_some_and(|u| time >= u) {
             break;
         }
-        if let Speed::Factor(x) = speed {
+        if halted {
+            std::thread::sleep(Duration::from_millis(1));
+        } else if let Speed::Factor(x) = speed {
             let next_step =
                 anchor_wall + Duration::from_secs_f64(((time + dt - anchor_sim) / x).max(0.0));
             let next = gw.next_due().map_or(next_step, |d| d.min(next_step));

@@ -108,8 +108,12 @@ pub struct VehicleError(pub String);
 pub trait Vehicle {
     /// Control period, s.
     fn dt(&self) -> f64;
-    /// Advances one control period.
+    /// Advances one control period (does nothing once halted).
     fn step(&mut self);
+    /// Why the vehicle stopped for good (a diverged simulation), if it did.
+    fn halted(&self) -> Option<String> {
+        None
+    }
     /// A snapshot for the streams.
     fn state(&self) -> VehicleState;
     /// Arms or disarms.

@@ -1,0 +1,322 @@
+//! The real vehicle: `mmuav_sim::sim::Simulation` (f64 plant + the core's f32 controller and
+//! allocation) behind the [`Vehicle`] trait.
+//!
+//! - Starts disarmed on the ground plane (unless `airborne`), like a PX4 SITL.
+//! - Targets go to the simulator's [`ReferenceSource::Hold`] (smoothed by its reference filter).
+//! - Rotor faults go to the plant (`inject_rotor_fault` / `clear_rotor_fault`). With
+//!   `tell_controller`, the controller is also told which rotors are out
+//!   (`set_rotor_effectiveness`), modelling a perfect failure detector; by default it is not, and
+//!   the fault-tolerant law must absorb the fault on its own.
+//! - Parameters are the core's `PARAMS` table, read and written on the running controller.
+//! - The streams report the plant's true state (no estimator in the loop).
+//! - Disarmed, the arm joints are braked (held where they were, zero rate): the simulator gives
+//!   a disarmed arm no torque, and an arm left to swing under gravity on the ground would whip
+//!   when the controller takes over at arming.
+
+use mmuav_core::controller::Variant;
+use mmuav_core::params::PARAMS;
+use mmuav_core::signals::Status;
+use mmuav_sim::faults::RotorFault;
+use mmuav_sim::scenario::Scenario;
+use mmuav_sim::sim::{HoldTarget, ReferenceSource, Simulation};
+
+use crate::vehicle::{ParamInfo, RotorFailure, Target, Vehicle, VehicleError, VehicleState};
+
+/// The default scenario (`mavlink-gateway/scenarios/sitl.toml`, built in).
+pub const DEFAULT_SCENARIO: &str = include_str!("../scenarios/sitl.toml");
+
+/// Height below which (with a small vertical speed) the vehicle counts as on the ground, m.
+const GROUND_EPS: f64 = 0.02;
+
+/// The simulation as a [`Vehicle`].
+#[derive(Debug)]
+pub struct SimVehicle {
+    sim: Simulation,
+    target: Target,
+    failures: [RotorFailure; 6],
+    params: Vec<ParamInfo>,
+    events_seen: usize,
+    tell_controller: bool,
+    /// Joint angles the brakes hold while disarmed, rad.
+    brake: [f64; 2],
+}
+
+impl SimVehicle {
+    /// Builds the loop of `variant` on `scenario`. `airborne` keeps the scenario's initial
+    /// state and starts armed, holding it; otherwise the vehicle starts disarmed on the ground.
+    pub fn new(
+        scenario: &Scenario,
+        variant: Variant,
+        airborne: bool,
+        tell_controller: bool,
+    ) -> Result<Self, String> {
+        let mut sim = Simulation::new(scenario, variant).map_err(|e| e.to_string())?;
+        let s = *sim.plant();
+        let target = Target {
+            position: s.position.map(|v| v as f32),
+            yaw: s.attitude[2] as f32,
+            joint: s.joint.map(|v| v as f32),
+        };
+        if !airborne {
+            sim.set_ground(true);
+            let mut g = s;
+            g.position[2] = g.position[2].max(0.0);
+            g.velocity = [0.0; 3];
+            sim.set_plant_state(g);
+            sim.set_armed(false);
+        }
+        let params = PARAMS
+            .iter()
+            .map(|p| ParamInfo {
+                name: p.name,
+                min: p.min,
+                max: p.max,
+            })
+            .collect();
+        let mut v = Self {
+            sim,
+            target,
+            failures: [RotorFailure::Healthy; 6],
+            params,
+            events_seen: 0,
+            tell_controller,
+            brake: s.joint,
+        };
+        v.apply_target();
+        // The construction-time events (disarmed) are not news.
+        v.events_seen = v.sim.events().len();
+        Ok(v)
+    }
+
+    /// The simulation.
+    pub fn sim(&self) -> &Simulation {
+        &self.sim
+    }
+
+    fn apply_target(&mut self) {
+        let t = self.target;
+        self.sim.set_reference(ReferenceSource::Hold(HoldTarget {
+            position: t.position.map(f64::from),
+            yaw: f64::from(t.yaw),
+            joint: t.joint.map(f64::from),
+        }));
+    }
+
+    fn tell(&mut self) {
+        if self.tell_controller {
+            let e = self.failures.map(|f| match f {
+                RotorFailure::Healthy => 1.0,
+                RotorFailure::Off | RotorFailure::Stuck => 0.0,
+                RotorFailure::Scale(k) => k,
+            });
+            self.sim.controller_mut().set_rotor_effectiveness(e);
+        }
+    }
+}
+
+impl Vehicle for SimVehicle {
+    fn dt(&self) -> f64 {
+        self.sim.dt()
+    }
+
+    fn step(&mut self) {
+        self.sim.step();
+        if !self.sim.armed() {
+            // Joint brakes: a disarmed arm gets no torque and would swing under gravity, then
+            // whip when the controller takes over at arming. Hold it where it was disarmed.
+            let mut s = *self.sim.plant();
+            s.joint = self.brake;
+            s.joint_rate = [0.0; 2];
+            self.sim.set_plant_state(s);
+        }
+    }
+
+    fn halted(&self) -> Option<String> {
+        self.sim.diverged().map(str::to_owned)
+    }
+
+    fn state(&self) -> VehicleState {
+        let s = self.sim.plant();
+        let c = self.sim.last_command();
+        let f32s = |a: [f64; 3]| a.map(|v| v as f32);
+        VehicleState {
+            time: self.sim.time(),
+            armed: self.sim.armed(),
+            on_ground: s.position[2] <= GROUND_EPS && s.velocity[2].abs() < 0.1,
+            position: f32s(s.position),
+            velocity: f32s(s.velocity),
+            attitude: f32s(s.attitude),
+            attitude_rate: f32s(s.attitude_rate),
+            joint: s.joint.map(|v| v as f32),
+            target: self.target,
+            rotor_forces: c.rotor_forces,
+            f_max: self.sim.plant_params().rotor_force_max as f32,
+            rotor_failure: self.failures,
+            sliding: c.diag.sliding,
+            disturbance_estimate: c.diag.disturbance_estimate,
+            g_hat: c.diag.g_hat,
+            unallocated: c.diag.unallocated,
+            status: c.status.0,
+            saturated: c.status.contains(Status::ALLOCATION_SATURATED),
+        }
+    }
+
+    fn set_armed(&mut self, armed: bool) -> Result<(), VehicleError> {
+        if let Some(why) = self.sim.diverged() {
+            return Err(VehicleError(format!("simulation stopped: {why}")));
+        }
+        if !armed {
+            self.brake = self.sim.plant().joint;
+        }
+        self.sim.set_armed(armed);
+        self.apply_target();
+        Ok(())
+    }
+
+    fn inject_rotor_failure(
+        &mut self,
+        rotor: usize,
+        failure: RotorFailure,
+    ) -> Result<(), VehicleError> {
+        let r = match failure {
+            RotorFailure::Healthy => self.sim.clear_rotor_fault(rotor),
+            RotorFailure::Off => self.sim.inject_rotor_fault(rotor, RotorFault::Off),
+            RotorFailure::Stuck => self.sim.inject_rotor_fault(rotor, RotorFault::Stuck),
+            RotorFailure::Scale(k) => self
+                .sim
+                .inject_rotor_fault(rotor, RotorFault::Scale(f64::from(k))),
+        };
+        r.map_err(|e| VehicleError(e.to_string()))?;
+        self.failures[rotor] = failure;
+        self.tell();
+        Ok(())
+    }
+
+    fn set_target(&mut self, target: Target) -> Result<(), VehicleError> {
+        self.target = target;
+        self.apply_target();
+        Ok(())
+    }
+
+    fn params(&self) -> &[ParamInfo] {
+        &self.params
+    }
+
+    fn get_param(&self, name: &str) -> Option<f32> {
+        self.sim.controller().config().get_param(name)
+    }
+
+    fn set_param(&mut self, name: &str, value: f32) -> Result<(), VehicleError> {
+        self.sim
+            .controller_mut()
+            .set_param(name, value)
+            .map_err(|e| VehicleError(format!("{e:?}")))
+    }
+
+    fn take_events(&mut self) -> Vec<String> {
+        let events = self.sim.events();
+        let new = events[self.events_seen.min(events.len())..]
+            .iter()
+            // Arming and injected faults are reported by the gateway itself.
+            .filter(|e| e.kind != "armed" && !e.description.contains("(injected)"))
+            .map(|e| match e.kind.as_str() {
+                "divergence" => format!("Simulation stopped: {}", e.description),
+                _ => format!("t={:.1}s {}", e.t, e.description),
+            })
+            .collect();
+        self.events_seen = events.len();
+        new
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn vehicle() -> SimVehicle {
+        let sc = Scenario::from_toml_str(DEFAULT_SCENARIO).expect("built-in scenario");
+        SimVehicle::new(&sc, Variant::Pt2fasmc, false, false).expect("simulation")
+    }
+
+    fn run(v: &mut SimVehicle, seconds: f64) {
+        let n = (seconds / v.dt()).round() as usize;
+        for _ in 0..n {
+            v.step();
+        }
+    }
+
+    #[test]
+    fn starts_disarmed_on_the_ground_and_stays_there() {
+        let mut v = vehicle();
+        run(&mut v, 1.0);
+        let st = v.state();
+        assert!(!st.armed && st.on_ground, "{st:?}");
+        assert!(st.position[2].abs() < 1e-3);
+        assert_eq!(st.rotor_forces, [0.0; 6]);
+    }
+
+    #[test]
+    fn arms_takes_off_and_holds_a_target() {
+        let mut v = vehicle();
+        run(&mut v, 0.3);
+        v.set_target(v.state().target).unwrap();
+        v.set_armed(true).unwrap();
+        run(&mut v, 0.1);
+        assert!(v.sim().diverged().is_none(), "{:?}", v.sim().diverged());
+        v.set_target(Target {
+            position: [1.0, -0.5, 2.0],
+            yaw: 0.3,
+            joint: [0.2, -0.2],
+        })
+        .unwrap();
+        run(&mut v, 12.0);
+        assert!(v.sim().diverged().is_none(), "{:?}", v.sim().diverged());
+        let st = v.state();
+        let err: f32 = st
+            .position
+            .iter()
+            .zip([1.0, -0.5, 2.0])
+            .map(|(a, b)| (a - b) * (a - b))
+            .sum::<f32>()
+            .sqrt();
+        assert!(err < 0.1, "position {:?}, error {err}", st.position);
+        assert!(!st.on_ground);
+    }
+
+    /// FAILURE_TYPE_WRONG (half the thrust of rotor 1) in a 2 m hover: the controller, not told,
+    /// takes up the loss (rotor 1 commanded harder) and the vehicle stays within 5 cm.
+    #[test]
+    fn loss_of_effectiveness_is_absorbed() {
+        let mut v = vehicle();
+        v.set_armed(true).unwrap();
+        let goal = [1.0, 0.5, 2.0];
+        v.set_target(Target {
+            position: goal,
+            ..Target::default()
+        })
+        .unwrap();
+        run(&mut v, 10.0);
+        let before = v.state().rotor_forces;
+        v.inject_rotor_failure(0, RotorFailure::Scale(0.5)).unwrap();
+        let mut worst = 0.0f32;
+        for _ in 0..(10.0 / v.dt()) as usize {
+            v.step();
+            let p = v.state().position;
+            let e = (0..3).map(|i| (p[i] - goal[i]).powi(2)).sum::<f32>().sqrt();
+            worst = worst.max(e);
+        }
+        assert!(v.sim().diverged().is_none(), "{:?}", v.sim().diverged());
+        assert!(
+            worst < 0.05,
+            "worst position error {worst} m after the fault"
+        );
+        let after = v.state().rotor_forces;
+        assert!(
+            after[0] > before[0] * 1.3,
+            "rotor 1: {} -> {} N",
+            before[0],
+            after[0]
+        );
+        assert_eq!(v.state().rotor_failure[0], RotorFailure::Scale(0.5));
+    }
+}
