@@ -1,5 +1,19 @@
-//! Puts memory.x where the linker finds it and rebuilds when it or the trajectory changes.
+//! Build script of the firmware:
+//! - puts memory.x where the linker finds it;
+//! - computes the host's commands on the stored trajectory: replays data/trajectory.bin through
+//!   a fresh `Controller` of every variant (default configuration), compiled for the build host
+//!   from the same `mmuav-core` source, and writes `$OUT_DIR/host_commands.bin`, which the
+//!   firmware includes and must reproduce. Expected commands therefore always belong to the core
+//!   being built; only the inputs are stored in the repository.
 use std::{env, fs, path::PathBuf};
+
+use mmuav_core::controller::{Controller, ControllerConfig, Variant};
+
+#[allow(dead_code)]
+#[path = "src/trajectory.rs"]
+mod trajectory;
+
+use trajectory::{command_words, header, word_bytes, Trajectory, COMMAND_WORDS, MAGIC_COMMANDS, VARIANTS};
 
 fn main() {
     let out = PathBuf::from(env::var_os("OUT_DIR").expect("cargo sets OUT_DIR"));
@@ -7,4 +21,29 @@ fn main() {
     println!("cargo:rustc-link-search={}", out.display());
     println!("cargo:rerun-if-changed=memory.x");
     println!("cargo:rerun-if-changed=data/trajectory.bin");
+    println!("cargo:rerun-if-changed=src/trajectory.rs");
+
+    let bytes = fs::read("data/trajectory.bin")
+        .unwrap_or_else(|e| panic!("data/trajectory.bin: {e} (see data/README.md to regenerate it)"));
+    let t = Trajectory::parse(&bytes)
+        .unwrap_or_else(|e| panic!("data/trajectory.bin: {e} (see data/README.md to regenerate it)"));
+    let cfg = ControllerConfig::default();
+    let mut ctrls: Vec<Controller> = Variant::ALL
+        .iter()
+        .map(|v| {
+            Controller::new(*v, &cfg)
+                .unwrap_or_else(|e| panic!("default configuration of {}: {e}", v.name()))
+        })
+        .collect();
+    assert_eq!(ctrls.len(), VARIANTS, "the tables store {VARIANTS} variants");
+    let mut table = header(&MAGIC_COMMANDS, t.len() as u32, VARIANTS as u32).to_vec();
+    for i in 0..t.len() {
+        let s = t.step(i).expect("step within the checked length");
+        for c in ctrls.iter_mut() {
+            let cmd = c.step(s.dt, &s.measurement, &s.reference);
+            let w: [f32; COMMAND_WORDS] = command_words(&cmd);
+            table.extend_from_slice(&word_bytes::<COMMAND_WORDS, { COMMAND_WORDS * 4 }>(&w));
+        }
+    }
+    fs::write(out.join("host_commands.bin"), table).expect("write host_commands.bin");
 }

@@ -18,29 +18,208 @@ mod log_shim;
 mod measure;
 mod out;
 mod stack;
+mod trajectory;
+mod workload;
+
+use core::mem::size_of;
 
 use cortex_m_rt::entry;
+use mmuav_core::controller::{Controller, Variant};
+use mmuav_core::fuzzy::{Firing, Reduction, RuleBase, SortOrder};
+use mmuav_core::signals::{Command, Measurement, Reference};
 
-/// Panics end the run with a failure exit status. run.sh checks that no panic path is linked in a
-/// release build: this handler is then dropped by the linker.
-#[panic_handler]
-fn panic(_info: &core::panic::PanicInfo) -> ! {
-    out::raw("{\"item\":\"panic\"}\n");
-    out::exit(false)
+use measure::{Samples, Timer};
+use out::Sci;
+use trajectory::{HostCommands, Trajectory};
+use workload::{Equality, Item, Keep, Probe};
+
+/// The stored trajectory's inputs (`mmuav-sim export-trajectory`, see data/README.md).
+static TRAJECTORY: &[u8] = include_bytes!("../data/trajectory.bin");
+/// The host's commands on those inputs, computed by build.rs from the same core source.
+static HOST_COMMANDS: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/host_commands.bin"));
+
+/// Samples kept per item for the median (min and max see every call).
+const CAP: usize = 2560;
+/// Figures noted per item.
+const NOTES: usize = 2;
+
+/// The firmware's [`Probe`]: SysTick timing of every call, per item.
+struct Firmware<'a> {
+    timer: &'a Timer,
+    samples: [Samples<CAP>; Item::COUNT],
+    notes: [[Option<(&'static str, u32)>; NOTES]; Item::COUNT],
+}
+
+impl Probe for Firmware<'_> {
+    #[inline(always)]
+    fn measure<R>(&mut self, item: Item, f: impl FnOnce() -> R) -> R {
+        let (n, r) = self.timer.time(f);
+        if let Some(s) = self.samples.get_mut(item.index()) {
+            s.push(n);
+        }
+        r
+    }
+
+    fn note(&mut self, item: Item, key: &'static str, value: u32, how: Keep) {
+        let Some(slots) = self.notes.get_mut(item.index()) else { return };
+        for slot in slots.iter_mut() {
+            match slot {
+                Some((k, v)) if *k == key => {
+                    *v = match how {
+                        Keep::Max => (*v).max(value),
+                        Keep::Or => *v | value,
+                        Keep::Sum => v.saturating_add(value),
+                    };
+                    return;
+                }
+                None => {
+                    *slot = Some((key, value));
+                    return;
+                }
+                _ => {}
+            }
+        }
+    }
 }
 
 #[entry]
 fn main() -> ! {
     log_shim::init();
-    let mut cp = match cortex_m::Peripherals::take() {
-        Some(p) => p,
-        None => out::exit(false),
-    };
-    let mut timer = measure::Timer::new(&mut cp.SYST);
+    let Some(mut cp) = cortex_m::Peripherals::take() else { out::exit(false) };
+    let mut timer = Timer::new(&mut cp.SYST);
     let cal = timer.calibrate();
     out::json_calibration(&cal);
-    log::info!("mmuav-mcu: calibration done");
 
-    let ok = true;
+    let traj = match Trajectory::parse(TRAJECTORY) {
+        Ok(t) => t,
+        Err(e) => {
+            out::print(format_args!("{{\"item\":\"error\",\"message\":\"{}\"}}\n", e));
+            out::exit(false)
+        }
+    };
+    let host = match HostCommands::parse(HOST_COMMANDS) {
+        Ok(h) => h,
+        Err(e) => {
+            out::print(format_args!("{{\"item\":\"error\",\"message\":\"host commands: {}\"}}\n", e));
+            out::exit(false)
+        }
+    };
+    log::info!("mmuav-mcu: replaying {} stored steps", traj.len());
+
+    memory();
+    stack_peaks(&traj);
+
+    let mut fw = Firmware {
+        timer: &timer,
+        samples: [const { Samples::new() }; Item::COUNT],
+        notes: [[None; NOTES]; Item::COUNT],
+    };
+    let eq = workload::run_all(&mut fw, &traj, Some(&host));
+    let ok = equality(&eq);
+    for item in Item::ALL {
+        let i = item.index();
+        let stats = fw.samples[i].stats();
+        if stats.count == 0 {
+            continue;
+        }
+        let mut extra = Extra::new();
+        for (k, v) in fw.notes[i].iter().flatten() {
+            extra.push(k, *v);
+        }
+        out::json_item(item.name(), &stats, extra.as_str());
+    }
     out::exit(ok)
+}
+
+/// A small fixed buffer for the extra JSON fields of one item.
+struct Extra {
+    buf: [u8; 128],
+    len: usize,
+}
+
+impl Extra {
+    fn new() -> Self {
+        Extra { buf: [0; 128], len: 0 }
+    }
+    fn push(&mut self, key: &str, v: u32) {
+        use core::fmt::Write;
+        let _ = write!(self, ",\"{}\":{}", key, v);
+    }
+    fn as_str(&self) -> &str {
+        core::str::from_utf8(self.buf.get(..self.len).unwrap_or(&[])).unwrap_or("")
+    }
+}
+
+impl core::fmt::Write for Extra {
+    fn write_str(&mut self, s: &str) -> core::fmt::Result {
+        let b = s.as_bytes();
+        let end = self.len + b.len();
+        match self.buf.get_mut(self.len..end) {
+            Some(dst) => {
+                dst.copy_from_slice(b);
+                self.len = end;
+                Ok(())
+            }
+            None => Err(core::fmt::Error),
+        }
+    }
+}
+
+/// Prints the host-equality result per variant; true when every variant passes.
+fn equality(eq: &[Equality; trajectory::VARIANTS]) -> bool {
+    let mut ok = true;
+    for (v, e) in Variant::ALL.iter().zip(eq.iter()) {
+        let pass = e.failed == 0 && e.compared > 0;
+        ok &= pass;
+        out::print(format_args!(
+            "{{\"item\":\"host_equality\",\"variant\":\"{}\",\"compared\":{},\"bit_identical\":{},\"failed\":{},\"max_abs_diff\":{},\"max_rel_diff\":{},\"tolerance\":\"|target-host| <= {} * max(1,|host|), status bits exact\",\"pass\":{}}}\n",
+            v.name(),
+            e.compared,
+            e.compared - e.differing,
+            e.failed,
+            Sci(e.max_abs_diff),
+            Sci(e.max_rel_diff),
+            Sci(workload::REL_TOL),
+            pass
+        ));
+    }
+    ok
+}
+
+/// Bytes of the core's types as this firmware holds them.
+fn memory() {
+    out::print(format_args!(
+        "{{\"item\":\"memory\",\"controller_bytes\":{},\"command_bytes\":{},\"measurement_bytes\":{},\"reference_bytes\":{},\"rule_base_2x3_bytes\":{},\"rule_base_4x3_bytes\":{},\"firing_81_bytes\":{},\"reduction_81_bytes\":{},\"sort_order_81_bytes\":{}}}\n",
+        size_of::<Controller>(),
+        size_of::<Command>(),
+        size_of::<Measurement>(),
+        size_of::<Reference>(),
+        size_of::<RuleBase<2, 3, 9>>(),
+        size_of::<RuleBase<4, 3, 81>>(),
+        size_of::<Firing<81>>(),
+        size_of::<Reduction<81>>(),
+        size_of::<SortOrder<81>>(),
+    ));
+}
+
+/// Peak stack of one `Controller::step` of each variant (stack painting), on step 1 of the
+/// trajectory after step 0 warmed the controller up.
+fn stack_peaks(traj: &Trajectory) {
+    for v in Variant::ALL {
+        let Some(mut c) = workload::controller(v) else { continue };
+        let (Some(s0), Some(s1)) = (traj.step(0), traj.step(1)) else { return };
+        let _ = c.step(s0.dt, &s0.measurement, &s0.reference);
+        let (bytes, _cmd) = stack::peak(|| c.step(s1.dt, &s1.measurement, &s1.reference));
+        match bytes {
+            Some(b) => out::print(format_args!(
+                "{{\"item\":\"stack\",\"variant\":\"{}\",\"step_peak_bytes\":{}}}\n",
+                v.name(),
+                b
+            )),
+            None => out::print(format_args!(
+                "{{\"item\":\"stack\",\"variant\":\"{}\",\"step_peak_bytes\":\"over the painted 64 KiB\"}}\n",
+                v.name()
+            )),
+        }
+    }
 }

@@ -59,3 +59,41 @@ pub fn json_item(name: &str, s: &Stats, extra: &str) {
         name, s.min, s.median, s.max, s.count, extra
     ));
 }
+
+/// An `f32` printed as `d.ddde±x` with integer arithmetic only (core's float formatting has
+/// panic paths; this does not).
+#[derive(Debug, Clone, Copy)]
+pub struct Sci(pub f32);
+
+impl fmt::Display for Sci {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let x = self.0;
+        if x.is_nan() {
+            return f.write_str("\"NaN\"");
+        }
+        if x.is_infinite() {
+            return f.write_str(if x > 0.0 { "\"inf\"" } else { "\"-inf\"" });
+        }
+        if x == 0.0 {
+            return f.write_str("0");
+        }
+        let neg = x < 0.0;
+        let mut m = libm::fabs(f64::from(x));
+        let mut e: i32 = 0;
+        while m >= 10.0 {
+            m /= 10.0;
+            e += 1;
+        }
+        while m < 1.0 {
+            m *= 10.0;
+            e -= 1;
+        }
+        let mut digits = libm::round(m * 1000.0) as u32; // 1000..=10000
+        if digits >= 10_000 {
+            digits /= 10;
+            e += 1;
+        }
+        let sign = if neg { "-" } else { "" };
+        write!(f, "{}{}.{:03}e{}", sign, digits / 1000, digits % 1000, e)
+    }
+}

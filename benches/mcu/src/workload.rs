@@ -1,0 +1,495 @@
+//! What is measured, the same on the Cortex-M4F and on the host: each item is a closure handed
+//! to a [`Probe`], which the firmware times with SysTick and the host example counts with
+//! callgrind or times with `Instant`.
+//!
+//! Realistic items replay the stored trajectory ([`crate::trajectory`]). Worst-case items drive
+//! the same code with inputs chosen to maximise its work: every rule firing (grid bases of
+//! Gaussian sets always fire every rule; the inputs are spread over the whole range), random
+//! type-reduction problems searched for the largest Karnik–Mendel iteration count, allocation
+//! demands beyond the rotors' range (desaturation) with and without a failed rotor, and steps
+//! whose measurement is far from the reference (saturating every limit).
+use core::hint::black_box;
+
+use mmuav_core::allocation::RotorAllocator;
+use mmuav_core::controller::{Controller, ControllerConfig, Variant};
+use mmuav_core::fuzzy::{Firing, RuleBase, SortOrder, TypeReducer};
+use mmuav_core::signals::{Command, Measurement, Reference};
+
+use crate::trajectory::{command_words, HostCommands, Trajectory, COMMAND_WORDS, STATUS_WORD, VARIANTS};
+
+/// Everything measured, in output order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[allow(missing_docs)]
+pub enum Item {
+    CsmcStep,
+    AdaptiveT2Step,
+    Pt2fasmcStep,
+    Pt2fasmcType1Step,
+    CsmcStepWorst,
+    AdaptiveT2StepWorst,
+    Pt2fasmcStepWorst,
+    Pt2fasmcType1StepWorst,
+    FiringN9,
+    FiringN81,
+    ReduceKmN9,
+    ReduceEkmN9,
+    ReduceExactN9,
+    ReduceKmN81,
+    ReduceEkmN81,
+    ReduceExactN81,
+    ReduceKmN9Worst,
+    ReduceEkmN9Worst,
+    ReduceExactN9Worst,
+    ReduceKmN81Worst,
+    ReduceEkmN81Worst,
+    ReduceExactN81Worst,
+    Allocation,
+    AllocationWorst,
+}
+
+impl Item {
+    /// Every item, in output order.
+    pub const ALL: [Item; 24] = [
+        Item::CsmcStep,
+        Item::AdaptiveT2Step,
+        Item::Pt2fasmcStep,
+        Item::Pt2fasmcType1Step,
+        Item::CsmcStepWorst,
+        Item::AdaptiveT2StepWorst,
+        Item::Pt2fasmcStepWorst,
+        Item::Pt2fasmcType1StepWorst,
+        Item::FiringN9,
+        Item::FiringN81,
+        Item::ReduceKmN9,
+        Item::ReduceEkmN9,
+        Item::ReduceExactN9,
+        Item::ReduceKmN81,
+        Item::ReduceEkmN81,
+        Item::ReduceExactN81,
+        Item::ReduceKmN9Worst,
+        Item::ReduceEkmN9Worst,
+        Item::ReduceExactN9Worst,
+        Item::ReduceKmN81Worst,
+        Item::ReduceEkmN81Worst,
+        Item::ReduceExactN81Worst,
+        Item::Allocation,
+        Item::AllocationWorst,
+    ];
+    /// Number of items.
+    pub const COUNT: usize = Self::ALL.len();
+
+    /// Position in [`Item::ALL`].
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
+    /// The name printed in the JSON output.
+    pub fn name(self) -> &'static str {
+        match self {
+            Item::CsmcStep => "csmc_step",
+            Item::AdaptiveT2Step => "adaptive_t2_step",
+            Item::Pt2fasmcStep => "pt2fasmc_step",
+            Item::Pt2fasmcType1Step => "pt2fasmc_type1_step",
+            Item::CsmcStepWorst => "csmc_step_worst",
+            Item::AdaptiveT2StepWorst => "adaptive_t2_step_worst",
+            Item::Pt2fasmcStepWorst => "pt2fasmc_step_worst",
+            Item::Pt2fasmcType1StepWorst => "pt2fasmc_type1_step_worst",
+            Item::FiringN9 => "firing_n9",
+            Item::FiringN81 => "firing_n81",
+            Item::ReduceKmN9 => "reduce_km_n9",
+            Item::ReduceEkmN9 => "reduce_ekm_n9",
+            Item::ReduceExactN9 => "reduce_exact_n9",
+            Item::ReduceKmN81 => "reduce_km_n81",
+            Item::ReduceEkmN81 => "reduce_ekm_n81",
+            Item::ReduceExactN81 => "reduce_exact_n81",
+            Item::ReduceKmN9Worst => "reduce_km_n9_worst",
+            Item::ReduceEkmN9Worst => "reduce_ekm_n9_worst",
+            Item::ReduceExactN9Worst => "reduce_exact_n9_worst",
+            Item::ReduceKmN81Worst => "reduce_km_n81_worst",
+            Item::ReduceEkmN81Worst => "reduce_ekm_n81_worst",
+            Item::ReduceExactN81Worst => "reduce_exact_n81_worst",
+            Item::Allocation => "allocation",
+            Item::AllocationWorst => "allocation_worst",
+        }
+    }
+
+    /// The item named `s`.
+    pub fn from_name(s: &str) -> Option<Item> {
+        Self::ALL.iter().copied().find(|i| i.name() == s)
+    }
+}
+
+/// Runs and accounts for measured calls.
+pub trait Probe {
+    /// Runs `f` once as one measured call of `item`.
+    fn measure<R>(&mut self, item: Item, f: impl FnOnce() -> R) -> R;
+    /// Whether `item` is to be run at all (the callgrind mode runs one item).
+    fn wants(&self, _item: Item) -> bool {
+        true
+    }
+    /// Records a per-item figure (e.g. the largest iteration count), combined over calls as
+    /// `how` says.
+    fn note(&mut self, _item: Item, _key: &'static str, _value: u32, _how: Keep) {}
+}
+
+/// How [`Probe::note`] combines the values of one figure.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Keep {
+    /// The largest value.
+    Max,
+    /// The bitwise or (status bits).
+    Or,
+    /// The sum (a count).
+    Sum,
+}
+
+/// How far the target's commands are from the host's on the same inputs.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Equality {
+    /// Words compared.
+    pub compared: u32,
+    /// Words not bit-identical.
+    pub differing: u32,
+    /// Words outside the tolerance (see [`within_tolerance`]); statuses must match exactly.
+    pub failed: u32,
+    /// Largest |target - host|.
+    pub max_abs_diff: f32,
+    /// Largest |target - host| / max(1, |host|).
+    pub max_rel_diff: f32,
+    /// First step with a failed word (u32::MAX if none).
+    pub first_failed_step: u32,
+}
+
+/// Relative tolerance of the host-equality check: |target - host| <= REL_TOL * max(1, |host|).
+pub const REL_TOL: f32 = 1e-4;
+
+/// The host-equality rule for one command word (index `k` in [`command_words`] order).
+pub fn within_tolerance(k: usize, target: f32, host: f32) -> bool {
+    if k == STATUS_WORD {
+        return target.to_bits() == host.to_bits();
+    }
+    if !(target.is_finite() && host.is_finite()) {
+        return false;
+    }
+    libm::fabsf(target - host) <= REL_TOL * libm::fmaxf(1.0, libm::fabsf(host))
+}
+
+fn variant_items(v: Variant) -> (Item, Item) {
+    match v {
+        Variant::Csmc => (Item::CsmcStep, Item::CsmcStepWorst),
+        Variant::AdaptiveT2 => (Item::AdaptiveT2Step, Item::AdaptiveT2StepWorst),
+        Variant::Pt2fasmc => (Item::Pt2fasmcStep, Item::Pt2fasmcStepWorst),
+        Variant::Pt2fasmcType1 => (Item::Pt2fasmcType1Step, Item::Pt2fasmcType1StepWorst),
+    }
+}
+
+/// A fresh controller of `variant` with the default (paper) configuration.
+pub fn controller(variant: Variant) -> Option<Controller> {
+    Controller::new(variant, &ControllerConfig::default()).ok()
+}
+
+/// Replays the trajectory through a fresh controller of each variant, measuring every step and,
+/// when `host` is given, comparing each command with the host's.
+pub fn replay<P: Probe>(
+    p: &mut P,
+    traj: &Trajectory,
+    host: Option<&HostCommands>,
+) -> [Equality; VARIANTS] {
+    let mut eq = [Equality { first_failed_step: u32::MAX, ..Equality::default() }; VARIANTS];
+    for (vi, v) in Variant::ALL.iter().copied().enumerate() {
+        let (item, _) = variant_items(v);
+        let Some(e) = eq.get_mut(vi) else { break };
+        let Some(mut c) = controller(v) else {
+            e.failed += 1;
+            continue;
+        };
+        if !p.wants(item) && host.is_none() {
+            continue;
+        }
+        for i in 0..traj.len() {
+            let Some(s) = traj.step(i) else { break };
+            let cmd: Command = if p.wants(item) {
+                p.measure(item, || c.step(s.dt, &s.measurement, &s.reference))
+            } else {
+                c.step(s.dt, &s.measurement, &s.reference)
+            };
+            let Some(want) = host.and_then(|h| h.get(i, vi)) else { continue };
+            compare(e, i, &command_words(&cmd), &want);
+        }
+        if host.is_some_and(|h| h.len() != traj.len()) {
+            e.failed += 1;
+        }
+    }
+    eq
+}
+
+fn compare(e: &mut Equality, step: usize, got: &[f32; COMMAND_WORDS], want: &[f32; COMMAND_WORDS]) {
+    for (k, (&t, &h)) in got.iter().zip(want.iter()).enumerate() {
+        e.compared += 1;
+        if t.to_bits() != h.to_bits() {
+            e.differing += 1;
+        }
+        let d = libm::fabsf(t - h);
+        if d.is_finite() {
+            e.max_abs_diff = libm::fmaxf(e.max_abs_diff, d);
+            e.max_rel_diff = libm::fmaxf(e.max_rel_diff, d / libm::fmaxf(1.0, libm::fabsf(h)));
+        }
+        if !within_tolerance(k, t, h) {
+            e.failed += 1;
+            if e.first_failed_step == u32::MAX {
+                e.first_failed_step = step as u32;
+            }
+        }
+    }
+}
+
+/// xorshift32: a deterministic source of stress inputs.
+#[derive(Debug, Clone, Copy)]
+pub struct Rng(u32);
+
+impl Rng {
+    /// Seeded generator (a zero seed is replaced).
+    pub fn new(seed: u32) -> Self {
+        Rng(if seed == 0 { 0x9E37_79B9 } else { seed })
+    }
+    /// Next raw value.
+    pub fn next_u32(&mut self) -> u32 {
+        let mut x = self.0;
+        x ^= x << 13;
+        x ^= x >> 17;
+        x ^= x << 5;
+        self.0 = x;
+        x
+    }
+    /// Uniform in [0, 1).
+    pub fn unit(&mut self) -> f32 {
+        (self.next_u32() >> 8) as f32 * (1.0 / 16_777_216.0)
+    }
+    /// Uniform in [lo, hi).
+    pub fn range(&mut self, lo: f32, hi: f32) -> f32 {
+        lo + (hi - lo) * self.unit()
+    }
+}
+
+/// Steps of each worst-case full-step run.
+pub const WORST_STEPS: usize = 400;
+
+/// A measurement far from `r`: position errors up to 4 m, tilts up to 0.6 rad, rates up to
+/// 3 rad/s, joint errors up to 1 rad. Drives every limit of the controller (tilt limiting,
+/// allocation saturation, the adaptive laws' guards).
+fn stressed(rng: &mut Rng, m: &Measurement, r: &Reference) -> (Measurement, Reference) {
+    let mut m = *m;
+    for (i, p) in m.position.iter_mut().enumerate() {
+        *p = r.position[i] + rng.range(-4.0, 4.0);
+    }
+    for v in m.velocity.iter_mut() {
+        *v = rng.range(-5.0, 5.0);
+    }
+    for a in m.attitude.iter_mut() {
+        *a = rng.range(-0.6, 0.6);
+    }
+    for w in m.attitude_rate.iter_mut() {
+        *w = rng.range(-3.0, 3.0);
+    }
+    for (i, q) in m.joint.iter_mut().enumerate() {
+        *q = r.joint[i] + rng.range(-1.0, 1.0);
+    }
+    for w in m.joint_rate.iter_mut() {
+        *w = rng.range(-3.0, 3.0);
+    }
+    (m, *r)
+}
+
+/// Full steps of each variant on stressed inputs (see [`stressed`]), along the trajectory's
+/// references.
+pub fn worst_steps<P: Probe>(p: &mut P, traj: &Trajectory) {
+    for v in Variant::ALL {
+        let (_, item) = variant_items(v);
+        if !p.wants(item) {
+            continue;
+        }
+        let Some(mut c) = controller(v) else { continue };
+        let mut rng = Rng::new(0x5EED_0000 ^ item.index() as u32);
+        let stride = (traj.len() / WORST_STEPS).max(1);
+        for i in 0..WORST_STEPS {
+            let Some(s) = traj.step((i * stride).min(traj.len().saturating_sub(1))) else {
+                break;
+            };
+            let (m, r) = stressed(&mut rng, &s.measurement, &s.reference);
+            let cmd = p.measure(item, || c.step(s.dt, &m, &r));
+            p.note(item, "status_bits", u32::from(cmd.status.0), Keep::Or);
+        }
+    }
+}
+
+/// Lower/upper ratio of the rule bases measured here (the controller's own systems use theirs).
+const LOWER_SCALE: f32 = 0.6;
+
+fn fuzzy_items(n: usize) -> (Item, [Item; 3], [Item; 3]) {
+    if n == 9 {
+        (
+            Item::FiringN9,
+            [Item::ReduceKmN9, Item::ReduceEkmN9, Item::ReduceExactN9],
+            [Item::ReduceKmN9Worst, Item::ReduceEkmN9Worst, Item::ReduceExactN9Worst],
+        )
+    } else {
+        (
+            Item::FiringN81,
+            [Item::ReduceKmN81, Item::ReduceEkmN81, Item::ReduceExactN81],
+            [Item::ReduceKmN81Worst, Item::ReduceEkmN81Worst, Item::ReduceExactN81Worst],
+        )
+    }
+}
+
+const REDUCERS: [TypeReducer; 3] = [
+    TypeReducer::KarnikMendel,
+    TypeReducer::EnhancedKarnikMendel,
+    TypeReducer::Exact,
+];
+
+/// The fuzzy inputs of step `s`: position and yaw errors and their rates (each clamped to the
+/// rule base's range [-1, 1]), the first `INPUTS` of them.
+fn fuzzy_inputs<const INPUTS: usize>(m: &Measurement, r: &Reference) -> [f32; INPUTS] {
+    let e = [
+        m.position[2] - r.position[2],
+        m.velocity[2] - r.velocity[2],
+        m.position[0] - r.position[0],
+        m.position[1] - r.position[1],
+    ];
+    let mut x = [0.0; INPUTS];
+    for (d, s) in x.iter_mut().zip(e.iter()) {
+        *d = libm::fminf(1.0, libm::fmaxf(-1.0, *s));
+    }
+    x
+}
+
+fn theta<const N: usize>(rng: &mut Rng) -> [f32; N] {
+    let mut t = [0.0; N];
+    for v in t.iter_mut() {
+        *v = rng.range(-2.0, 2.0);
+    }
+    t
+}
+
+/// Firing intervals and every type reducer on the trajectory's inputs (a persistent sort
+/// order, fixed consequents), then on random problems (fresh order, random consequents and
+/// intervals) searched for the most work.
+pub fn fuzzy<P: Probe, const INPUTS: usize, const N: usize>(p: &mut P, traj: &Trajectory) {
+    let (firing_item, items, worst) = fuzzy_items(N);
+    let Ok(rb) = RuleBase::<INPUTS, 3, N>::uniform([(-1.0, 1.0); INPUTS], LOWER_SCALE) else {
+        return;
+    };
+    let mut rng = Rng::new(0xF022_0000 ^ N as u32);
+    let th: [f32; N] = theta(&mut rng);
+    let mut orders = [SortOrder::<N>::new(), SortOrder::<N>::new(), SortOrder::<N>::new()];
+    for i in 0..traj.len() {
+        let Some(s) = traj.step(i) else { break };
+        let x: [f32; INPUTS] = fuzzy_inputs(&s.measurement, &s.reference);
+        let f = if p.wants(firing_item) {
+            p.measure(firing_item, || rb.firing(black_box(&x)))
+        } else {
+            rb.firing(&x)
+        };
+        let Ok(f) = f else { continue };
+        for (k, red) in REDUCERS.iter().enumerate() {
+            if !p.wants(items[k]) {
+                continue;
+            }
+            let order = &mut orders[k];
+            if let Ok(out) = p.measure(items[k], || red.reduce(black_box(&th), &f, order)) {
+                p.note(items[k], "iterations_max", out.iterations, Keep::Max);
+            }
+        }
+    }
+    for (k, red) in REDUCERS.iter().enumerate() {
+        if !p.wants(worst[k]) {
+            continue;
+        }
+        let mut rng = Rng::new(0xBAD0_0000 ^ (N as u32) ^ ((k as u32) << 8));
+        for draw in 0..WORST_DRAWS {
+            let th: [f32; N] = theta(&mut rng);
+            let f = random_firing::<N>(&mut rng, draw);
+            let mut order = SortOrder::<N>::new();
+            if let Ok(out) = p.measure(worst[k], || red.reduce(black_box(&th), &f, &mut order)) {
+                p.note(worst[k], "iterations_max", out.iterations, Keep::Max);
+            }
+        }
+    }
+}
+
+/// Random type-reduction problems per worst-case reducer item.
+pub const WORST_DRAWS: usize = 300;
+
+/// A random firing interval of one of three families: independent bounds, nested bounds with
+/// wide intervals, and geometrically spread strengths (a few rules dominate).
+fn random_firing<const N: usize>(rng: &mut Rng, draw: usize) -> Firing<N> {
+    let mut f = Firing::<N>::zero();
+    for l in 0..N {
+        let (lo, up) = match draw % 3 {
+            0 => {
+                let a = rng.unit();
+                let b = rng.unit();
+                (libm::fminf(a, b), libm::fmaxf(a, b))
+            }
+            1 => {
+                let u = rng.range(0.5, 1.0);
+                (u * rng.range(0.0, 0.1), u)
+            }
+            _ => {
+                let u = libm::expf(rng.range(-8.0, 0.0));
+                (u * rng.range(0.1, 1.0), u)
+            }
+        };
+        f.lower[l] = libm::fmaxf(lo, 1e-6);
+        f.upper[l] = libm::fmaxf(up, f.lower[l]);
+    }
+    f
+}
+
+/// Rotor allocation of PT2FASMC's demands along the trajectory (from an unmeasured PT2FASMC
+/// replay), then of demands beyond the rotors' range (desaturation), half of them with rotor 0
+/// failed.
+pub fn allocation<P: Probe>(p: &mut P, traj: &Trajectory) {
+    let cfg = ControllerConfig::default();
+    let alloc = RotorAllocator::new(&cfg.physical);
+    if p.wants(Item::Allocation) {
+        let Some(mut c) = controller(Variant::Pt2fasmc) else { return };
+        for i in 0..traj.len() {
+            let Some(s) = traj.step(i) else { break };
+            let u = c.step(s.dt, &s.measurement, &s.reference).u;
+            let a = p.measure(Item::Allocation, || alloc.allocate(black_box(&u)));
+            p.note(Item::Allocation, "saturated", u32::from(a.saturated), Keep::Sum);
+        }
+    }
+    if p.wants(Item::AllocationWorst) {
+        let f_max = cfg.physical.f_max;
+        let mut rng = Rng::new(0xA110_C000);
+        let mut failed = RotorAllocator::new(&cfg.physical);
+        failed.set_effectiveness([0.0, 1.0, 1.0, 1.0, 1.0, 1.0]);
+        for draw in 0..WORST_DRAWS {
+            let u = [
+                rng.range(-3.0, 3.0) * f_max,
+                rng.range(-3.0, 3.0) * f_max,
+                rng.range(-1.0, 1.0) * f_max,
+                rng.range(0.0, 8.0) * f_max,
+            ];
+            let al = if draw % 2 == 0 { &alloc } else { &failed };
+            let a = p.measure(Item::AllocationWorst, || al.allocate(black_box(&u)));
+            p.note(Item::AllocationWorst, "saturated", u32::from(a.saturated), Keep::Sum);
+        }
+    }
+}
+
+/// Everything, in [`Item::ALL`] order where the data allow.
+pub fn run_all<P: Probe>(
+    p: &mut P,
+    traj: &Trajectory,
+    host: Option<&HostCommands>,
+) -> [Equality; VARIANTS] {
+    let eq = replay(p, traj, host);
+    worst_steps(p, traj);
+    fuzzy::<P, 2, 9>(p, traj);
+    fuzzy::<P, 4, 81>(p, traj);
+    allocation(p, traj);
+    eq
+}
