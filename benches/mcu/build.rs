@@ -7,7 +7,8 @@
 //!   being built; only the inputs are stored in the repository.
 use std::{env, fs, path::PathBuf};
 
-use mmuav_core::controller::{Controller, ControllerConfig, Variant};
+use mmuav_core::controller::{Controller, Variant};
+use mmuav_core::params::ControllerConfig;
 
 #[allow(dead_code)]
 #[path = "src/trajectory.rs"]

@@ -21,7 +21,14 @@ echo "panic check: panic machinery linked:"
 echo "$syms" | sed 's/^/    /'
 echo "callers (function: panic target):"
 "$objdump" -d -C --no-show-raw-insn "$elf" | awk -v pat="$pat" '
-    /^[0-9a-f]+ <.*>:$/ { fn = $0; sub(/^[0-9a-f]+ </, "", fn); sub(/>:$/, "", fn); next }
-    /\<(bl|b|b\.w|blx)\>/ && $0 ~ pat { t = $0; sub(/.*</, "", t); sub(/>.*/, "", t); print "    " fn ": " t }
-' | sort | uniq -c | sort -rn
+    /^[0-9a-f]+ <.*>:$/ {
+        name = $0; sub(/^[0-9a-f]+ </, "", name); sub(/>:$/, "", name)
+        if (name !~ /^\$[adt](\.|$)/) fn = name
+        next
+    }
+    /^ +[0-9a-f]+:/ && $0 ~ pat && $0 ~ /<[^>]*>/ {
+        t = $0; sub(/^[^<]*</, "", t); sub(/>.*$/, "", t)
+        if (fn !~ pat) print "    " fn "  ->  " t
+    }
+' | sed -E 's/::h[0-9a-f]{16}//g' | sort | uniq -c | sort -rn
 exit 1

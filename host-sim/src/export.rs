@@ -48,13 +48,20 @@ fn closed_loop_inputs(
     steps: usize,
 ) -> Result<Vec<Input>, String> {
     let mut sim = Simulation::new(scenario, variant).map_err(|e| e.to_string())?;
-    let dt = scenario.control_period() as f32 * every as f32;
+    let dt = (sim.dt() * every as f64) as f32;
     let mut inputs = Vec::with_capacity(steps);
     let mut k = 0usize;
     while inputs.len() < steps {
+        // The state the controller measures at this step (without the scenario's sensor noise,
+        // which the simulator draws inside `step`).
+        let measurement = sim.measurement();
         let rec = sim.step();
         if k % every == 0 {
-            inputs.push(Input { dt, measurement: rec.measurement, reference: rec.reference });
+            inputs.push(Input {
+                dt,
+                measurement,
+                reference: rec.reference.to_core(),
+            });
         }
         k += 1;
         if let Some(why) = sim.diverged() {

@@ -33,6 +33,14 @@ use out::Sci;
 use trajectory::{HostCommands, Trajectory};
 use workload::{Equality, Item, Keep, Probe};
 
+/// Panics end the run with a failure exit status. run.sh checks that no panic path is linked in a
+/// release build: the linker then drops this handler.
+#[panic_handler]
+fn panic(_info: &core::panic::PanicInfo) -> ! {
+    out::raw("{\"item\":\"panic\"}\n");
+    out::exit(false)
+}
+
 /// The stored trajectory's inputs (`mmuav-sim export-trajectory`, see data/README.md).
 static TRAJECTORY: &[u8] = include_bytes!("../data/trajectory.bin");
 /// The host's commands on those inputs, computed by build.rs from the same core source.

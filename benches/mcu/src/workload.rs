@@ -11,7 +11,9 @@
 use core::hint::black_box;
 
 use mmuav_core::allocation::RotorAllocator;
-use mmuav_core::controller::{Controller, ControllerConfig, Variant};
+use mmuav_core::observer::DisturbanceObserver;
+use mmuav_core::controller::{Controller, Variant};
+use mmuav_core::params::ControllerConfig;
 use mmuav_core::fuzzy::{Firing, RuleBase, SortOrder, TypeReducer};
 use mmuav_core::signals::{Command, Measurement, Reference};
 
@@ -29,6 +31,8 @@ pub enum Item {
     AdaptiveT2StepWorst,
     Pt2fasmcStepWorst,
     Pt2fasmcType1StepWorst,
+    FuzzyEstimates,
+    Observer,
     FiringN9,
     FiringN81,
     ReduceKmN9,
@@ -49,7 +53,7 @@ pub enum Item {
 
 impl Item {
     /// Every item, in output order.
-    pub const ALL: [Item; 24] = [
+    pub const ALL: [Item; 26] = [
         Item::CsmcStep,
         Item::AdaptiveT2Step,
         Item::Pt2fasmcStep,
@@ -58,6 +62,8 @@ impl Item {
         Item::AdaptiveT2StepWorst,
         Item::Pt2fasmcStepWorst,
         Item::Pt2fasmcType1StepWorst,
+        Item::FuzzyEstimates,
+        Item::Observer,
         Item::FiringN9,
         Item::FiringN81,
         Item::ReduceKmN9,
@@ -94,6 +100,8 @@ impl Item {
             Item::AdaptiveT2StepWorst => "adaptive_t2_step_worst",
             Item::Pt2fasmcStepWorst => "pt2fasmc_step_worst",
             Item::Pt2fasmcType1StepWorst => "pt2fasmc_type1_step_worst",
+            Item::FuzzyEstimates => "pt2fasmc_fuzzy",
+            Item::Observer => "pt2fasmc_observer",
             Item::FiringN9 => "firing_n9",
             Item::FiringN81 => "firing_n81",
             Item::ReduceKmN9 => "reduce_km_n9",
@@ -480,6 +488,70 @@ pub fn allocation<P: Probe>(p: &mut P, traj: &Trajectory) {
     }
 }
 
+/// The fuzzy part of PT2FASMC's step alone: the 18 systems of its `AdaptiveModel` (6 channels
+/// x (F, g) with 9 rules, the arm's two 81-rule and four 9-rule systems), evaluated at each
+/// step's measurement with the parameters the controller has adapted to by then (a copy of its
+/// model, so the measured call does not change the controller).
+pub fn fuzzy_estimates<P: Probe>(p: &mut P, traj: &Trajectory) {
+    if !p.wants(Item::FuzzyEstimates) {
+        return;
+    }
+    let Some(mut c) = controller(Variant::Pt2fasmc) else { return };
+    for i in 0..traj.len() {
+        let Some(s) = traj.step(i) else { break };
+        let m = &s.measurement;
+        let pos = [m.attitude[0], m.attitude[1], m.attitude[2], m.position[2], m.position[0], m.position[1]];
+        let vel = [
+            m.attitude_rate[0],
+            m.attitude_rate[1],
+            m.attitude_rate[2],
+            m.velocity[2],
+            m.velocity[0],
+            m.velocity[1],
+        ];
+        let mut am = *c.adaptive_model();
+        let ok = p.measure(Item::FuzzyEstimates, || {
+            let mut ok = true;
+            for ch in 0..6 {
+                ok &= black_box(am.channel(ch, pos[ch], vel[ch])).ok;
+            }
+            ok & black_box(am.arm(m.joint, m.joint_rate)).ok
+        });
+        p.note(Item::FuzzyEstimates, "degenerate", u32::from(!ok), Keep::Sum);
+        let _ = c.step(s.dt, &s.measurement, &s.reference);
+    }
+}
+
+/// PT2FASMC's disturbance observers (88)-(89) alone: estimate and update of the 6-channel and
+/// the 2-joint observer at each step's velocities.
+pub fn observer<P: Probe>(p: &mut P, traj: &Trajectory) {
+    if !p.wants(Item::Observer) {
+        return;
+    }
+    let g = ControllerConfig::default().gains;
+    let mut obs = DisturbanceObserver::<6>::new();
+    let mut obs_arm = DisturbanceObserver::<2>::new();
+    for i in 0..traj.len() {
+        let Some(s) = traj.step(i) else { break };
+        let m = &s.measurement;
+        let vel = [
+            m.attitude_rate[0],
+            m.attitude_rate[1],
+            m.attitude_rate[2],
+            m.velocity[2],
+            m.velocity[0],
+            m.velocity[1],
+        ];
+        p.measure(Item::Observer, || {
+            let a = obs.estimate(s.dt, &g.kappa, black_box(&vel));
+            let b = obs_arm.estimate(s.dt, &g.kappa_arm, black_box(&m.joint_rate));
+            obs.update(s.dt, &g.kappa, &vel, &a);
+            obs_arm.update(s.dt, &g.kappa_arm, &m.joint_rate, &b);
+            (a, b)
+        });
+    }
+}
+
 /// Everything, in [`Item::ALL`] order where the data allow.
 pub fn run_all<P: Probe>(
     p: &mut P,
@@ -488,6 +560,8 @@ pub fn run_all<P: Probe>(
 ) -> [Equality; VARIANTS] {
     let eq = replay(p, traj, host);
     worst_steps(p, traj);
+    fuzzy_estimates(p, traj);
+    observer(p, traj);
     fuzzy::<P, 2, 9>(p, traj);
     fuzzy::<P, 4, 81>(p, traj);
     allocation(p, traj);
