@@ -20,5 +20,14 @@
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
 
+pub mod adaptive;
+pub mod allocation;
+pub mod controller;
+pub mod csmc;
 pub mod fuzzy;
+pub mod model;
+pub mod observer;
+pub mod params;
 pub mod signals;
+pub mod sliding;
+pub mod virtual_control;
