@@ -10,7 +10,8 @@
 //! and the rotor allocation of the hexacopter. The modules follow the paper:
 //!
 //! - [`fuzzy`]: interval type-2 fuzzy sets (46), grid rule bases and firing intervals (47)-(48),
-//!   and Karnik–Mendel type reduction (50)-(57).
+//!   and type reduction (50)-(57): the paper's Karnik–Mendel listing, enhanced KM and an exact
+//!   fixed-cost method, all to the same answer.
 //! - [`signals`]: what goes in and out of one control step: the measured state (16), the reference,
 //!   and the command.
 //!

@@ -22,9 +22,10 @@
 //!   (`y_l`) and `round(N/1.7)` (`y_r`), update the sums incrementally with only the rules
 //!   between the old and the new switch. The incremental sums drift in f32, so when it stops,
 //!   KM passes on fresh sums confirm the switch (and continue if it moved).
-//! - [`TypeReducer::Exact`]: evaluates every switch point `1..N-1` with prefix and suffix sums:
-//!   `N - 1` divisions for each endpoint, the same operation count for every input of a size.
-//!   What a worst-case execution time budget wants.
+//! - [`TypeReducer::Exact`]: evaluates every switch point `1..M-1` with prefix and suffix sums
+//!   (`M <= N` the rules that fire): `M - 1` divisions for each end point and no data-dependent
+//!   iteration, so the cost depends only on `M` and is bounded by the `M = N` case. What a
+//!   worst-case execution time budget wants.
 //!
 //! Two f32 safeguards, found by the property tests, complete both iterative methods (the paper
 //! is silent; in exact arithmetic they never change the answer):
@@ -35,8 +36,9 @@
 //!   better (firings spanning 20 decades can put a rounded `y'` on the wrong side of `theta^k`,
 //!   a false fixed point).
 //!
-//! `iterations` counts ratio evaluations of both end points: at most `2 (2 (N + 2) + 2)` for
-//! KM and `2 (3 (N + 2) + 2)` for EKM; typically 4-8 for KM at `N = 9`.
+//! `iterations` counts ratio evaluations of both end points (including the neighbour check):
+//! at most `2 (2 (N + 2) + 2)` for KM and `2 (3 (N + 2) + 2)` for EKM. On the 9-rule example of
+//! `methods_agree_on_a_fuzzy_like_system`, KM takes 7 and EKM 10.
 //!
 //! All three end the same way: the result (`y_l`, `y_r`, `W_l`, `W_r`) is computed from the
 //! switch points by one direct pass ([`Reduction`]), so when they agree on `k_l`, `k_r` the
