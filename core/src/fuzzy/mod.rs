@@ -121,6 +121,14 @@ impl<const INPUTS: usize, const MFS: usize, const N: usize> Fis<INPUTS, MFS, N> 
     /// [`RuleBase::firing_scaled`]: same result, no underflow), type reduction (50)-(56),
     /// output and mean basis (57). The sort order of `theta` is repaired incrementally.
     ///
+    /// Accuracy against f64 (same f32 inputs, `u = 2^-24`): with `eps_f` the largest relative
+    /// error of a firing bound, `|y_l - y_l_f64| <= ((6N + 3) u + 2.1 eps_f) max|theta|` (same
+    /// for `y_r`). `eps_f` sums, over the inputs, `5u (a + a_min) + u (a - a_min) + 2u` (`a` the
+    /// exponent `(x - m)^2 / (2 sigma^2)` of the rule's set, `a_min` the smallest of that input),
+    /// plus `2 INPUTS u` for the products and lower scale. For a uniform 3-set partition and
+    /// inputs inside their ranges `a <= 11`, so `eps_f <= 70u` per input (`280u` for 4 inputs);
+    /// it grows with the distance from the centres. The test `eval_accuracy_against_f64` holds it.
+    ///
     /// Errors: [`FuzzyError::NonFiniteInput`], [`FuzzyError::NonFiniteConsequent`] (e.g. a
     /// diverged adaptive law); the state is unchanged by an error except the sort order.
     pub fn eval(&mut self, x: &[f32; INPUTS]) -> Result<Reduction<N>, FuzzyError> {
@@ -206,5 +214,129 @@ mod tests {
             FuzzyError::NoRuleFires.to_string(),
             "no rule fires (every upper firing strength is zero)"
         );
+    }
+
+    /// f64 reference of `Fis::eval`: memberships in the exponent (scaled per input, which does
+    /// not change the ratios), firing products, and every switch point enumerated.
+    fn reference<const I: usize, const N: usize>(fis: &Fis<I, 3, N>, x: &[f32; I]) -> (f64, f64) {
+        let sets = fis.rules.sets();
+        let mut mu = [[0.0f64; 3]; I];
+        for p in 0..I {
+            let a: [f64; 3] = core::array::from_fn(|j| {
+                let d = (x[p] as f64 - sets[p][j].mean as f64) / sets[p][j].std as f64;
+                -0.5 * d * d
+            });
+            let amax = a.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            mu[p] = a.map(|v| (v - amax).exp());
+        }
+        let s = fis.rules.lower_scale() as f64;
+        let mut up = [0.0f64; N];
+        let mut lo = [0.0f64; N];
+        for l in 0..N {
+            let js = fis.rules.rule_sets(l);
+            up[l] = (0..I).map(|p| mu[p][js[p]]).product();
+            lo[l] = (0..I).map(|p| s * mu[p][js[p]]).product();
+        }
+        let mut ix: [usize; N] = core::array::from_fn(|i| i);
+        ix.sort_by(|&a, &b| fis.theta[a].partial_cmp(&fis.theta[b]).unwrap());
+        let (mut yl, mut yr) = (f64::INFINITY, f64::NEG_INFINITY);
+        for k in 0..=N {
+            let (mut nl, mut dl, mut nr, mut dr) = (0.0, 0.0, 0.0, 0.0);
+            for (q, &r) in ix.iter().enumerate() {
+                let t = fis.theta[r] as f64;
+                let (fl, fr) = if q < k {
+                    (up[r], lo[r])
+                } else {
+                    (lo[r], up[r])
+                };
+                nl += fl * t;
+                dl += fl;
+                nr += fr * t;
+                dr += fr;
+            }
+            if dl > 0.0 {
+                yl = yl.min(nl / dl);
+            }
+            if dr > 0.0 {
+                yr = yr.max(nr / dr);
+            }
+        }
+        (yl, yr)
+    }
+
+    /// The stated bound of `Fis::eval` (see the `Fis::eval` doc): the type-reduction bound plus
+    /// `2.1 eps_f max|theta|`, `eps_f` the largest relative firing error.
+    fn eval_bound<const I: usize, const N: usize>(fis: &Fis<I, 3, N>, x: &[f32; I]) -> f64 {
+        const U: f64 = 1.0 / 16_777_216.0;
+        let sets = fis.rules.sets();
+        let mut eps = 0.0f64;
+        for l in 0..N {
+            let js = fis.rules.rule_sets(l);
+            let mut e = (2 * I) as f64 * U;
+            for p in 0..I {
+                let a = |j: usize| {
+                    let d = (x[p] as f64 - sets[p][j].mean as f64) / sets[p][j].std as f64;
+                    0.5 * d * d
+                };
+                let amin = (0..3).map(a).fold(f64::INFINITY, f64::min);
+                let ap = a(js[p]);
+                e += 5.0 * U * (ap + amin) + U * (ap - amin) + 2.0 * U;
+            }
+            eps = eps.max(e);
+        }
+        let tmax = fis
+            .theta
+            .iter()
+            .fold(0.0f64, |m, &t| m.max((t as f64).abs()));
+        ((6 * N + 3) as f64 * U + 2.1 * eps) * tmax
+    }
+
+    #[test]
+    fn eval_accuracy_against_f64() {
+        let mut seed = 0x1234_5678u32;
+        let mut rnd = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 17;
+            seed ^= seed << 5;
+            seed as f32 / u32::MAX as f32
+        };
+        let theta9: [f32; 9] = core::array::from_fn(|_| rnd() * 4.0 - 2.0);
+        let theta81: [f32; 81] = core::array::from_fn(|_| rnd() * 200.0 - 100.0);
+        let r2 = RuleBase::uniform([(-1.0, 1.0), (-3.0, 3.0)], 0.8).unwrap();
+        let r4 =
+            RuleBase::uniform([(-1.0, 1.0), (-2.0, 2.0), (0.0, 0.5), (-9.0, 9.0)], 0.8).unwrap();
+        let mut worst = 0.0f64;
+        for m in TypeReducer::ALL {
+            let mut f2 = Fis2x3::new(r2, theta9, m).unwrap();
+            let mut f4 = Fis4x3::new(r4, theta81, m).unwrap();
+            for i in 0..400 {
+                let far = if i % 10 == 0 { 30.0 } else { 2.0 };
+                let x2 = [far * (rnd() - 0.5), 3.0 * far * (rnd() - 0.5)];
+                let r = f2.eval(&x2).unwrap();
+                let (yl, yr) = reference(&f2, &x2);
+                let b = eval_bound(&f2, &x2);
+                assert!(
+                    (r.y_l as f64 - yl).abs() <= b && (r.y_r as f64 - yr).abs() <= b,
+                    "{x2:?}"
+                );
+                worst = worst.max((r.y_l as f64 - yl).abs().max((r.y_r as f64 - yr).abs()) / b);
+                let x4 = [
+                    far * (rnd() - 0.5),
+                    far * (rnd() - 0.5),
+                    rnd() * 0.5,
+                    9.0 * far * (rnd() - 0.5),
+                ];
+                let r = f4.eval(&x4).unwrap();
+                let (yl, yr) = reference(&f4, &x4);
+                let b = eval_bound(&f4, &x4);
+                assert!(
+                    (r.y_l as f64 - yl).abs() <= b && (r.y_r as f64 - yr).abs() <= b,
+                    "{x4:?}"
+                );
+                worst = worst.max((r.y_l as f64 - yl).abs().max((r.y_r as f64 - yr).abs()) / b);
+            }
+        }
+        eprintln!("Fis::eval: worst error / bound = {worst:.3e}");
+        assert!(worst > 0.0 && worst <= 1.0);
     }
 }

@@ -7,8 +7,9 @@
 //! # Accuracy (f32 against an f64 reference, same f32 inputs)
 //!
 //! With `a = 1/2 ((x - m) / sigma)^2` and `u = 2^-24` (f32 unit roundoff), the computed argument
-//! carries a relative error of at most `4u` (subtraction, division, square, halving is exact) and
-//! `libm::expf` adds below one ulp, so
+//! carries a relative error of at most `5u` to first order (`2u` from the subtraction and the
+//! division, doubled by the square, plus its rounding; halving is exact), which `exp` turns
+//! into a relative error `5u a`, and `libm::expf` adds below one ulp (`2u`), so
 //!
 //! `|mu_f32 - mu_f64| <= (1 + 4 a) * 2u * mu_f64`, relative, for every `mu_f64` above the f32
 //! normal range (`a < 87`).
