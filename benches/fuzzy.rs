@@ -4,9 +4,14 @@
 //!
 //! `cargo bench --bench fuzzy -- --warm-up-time 1 --measurement-time 2`
 //!
+//! With `MMUAV_FUZZY_COUNT=<item>` set, the binary instead runs one item 1000 times inside an
+//! `#[inline(never)]` function named `item_*`, for instruction counts under callgrind that the
+//! machine's load cannot disturb (items: `reduce/<km|ekm|exact>/<9|81>`, `fresh/<9|81>`,
+//! `eval/<km|ekm|exact>/<9|81>`; see docs/performance.md for the command).
+//!
 //! Benchmarks report; nothing here asserts a timing.
 
-use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use criterion::{criterion_group, BenchmarkId, Criterion};
 use mmuav_core::fuzzy::{Firing, Fis, RuleBase, SortOrder, TypeReducer};
 use std::hint::black_box;
 
@@ -149,6 +154,76 @@ fn bench_sort(c: &mut Criterion) {
     sort_repair(c, &f81);
 }
 
+#[inline(never)]
+fn item_reduce<const N: usize>(
+    m: TypeReducer,
+    th: &[f32; N],
+    f: &Firing<N>,
+    o: &mut SortOrder<N>,
+) -> f32 {
+    m.reduce(th, f, o).unwrap().y
+}
+
+#[inline(never)]
+fn item_fresh<const N: usize>(th: &[f32; N], f: &Firing<N>) -> f32 {
+    TypeReducer::Exact
+        .reduce(th, f, &mut SortOrder::new())
+        .unwrap()
+        .y
+}
+
+#[inline(never)]
+fn item_eval<const I: usize, const N: usize>(fis: &mut Fis<I, 3, N>, x: &[f32; I]) -> f32 {
+    fis.eval(x).unwrap().y
+}
+
+/// Runs one item 1000 times (the instruction-count mode, see the module doc).
+fn count(item: &str) -> Result<f32, String> {
+    const CALLS: usize = 1000;
+    let (r2, r4) = (rules2(), rules4());
+    let f9 = r2.firing(&[0.3, -0.7]).unwrap();
+    let f81 = r4.firing(&[0.3, -0.7, 0.1, 1.2]).unwrap();
+    let (t9, t81) = (theta::<9>(7), theta::<81>(7));
+    let parts: Vec<&str> = item.split('/').collect();
+    let method = |name: &str| TypeReducer::from_name(name).ok_or(format!("unknown method {name}"));
+    let mut acc = 0.0f32;
+    match parts[..] {
+        ["reduce", m, "9"] => {
+            let (m, mut o) = (method(m)?, SortOrder::new());
+            o.repair(&t9);
+            for _ in 0..CALLS {
+                acc += item_reduce(m, black_box(&t9), &f9, &mut o);
+            }
+        }
+        ["reduce", m, "81"] => {
+            let (m, mut o) = (method(m)?, SortOrder::new());
+            o.repair(&t81);
+            for _ in 0..CALLS {
+                acc += item_reduce(m, black_box(&t81), &f81, &mut o);
+            }
+        }
+        ["fresh", "9"] => (0..CALLS).for_each(|_| acc += item_fresh(black_box(&t9), &f9)),
+        ["fresh", "81"] => (0..CALLS).for_each(|_| acc += item_fresh(black_box(&t81), &f81)),
+        ["eval", m, "9"] => {
+            let mut fis = Fis::new(r2, theta::<9>(11), method(m)?).unwrap();
+            for i in 0..CALLS {
+                let t = i as f32 * 0.01;
+                acc += item_eval(&mut fis, &[t.sin(), (2.0 * t).sin()]);
+            }
+        }
+        ["eval", m, "81"] => {
+            let mut fis = Fis::new(r4, theta::<81>(11), method(m)?).unwrap();
+            for i in 0..CALLS {
+                let t = i as f32 * 0.01;
+                let x = [t.sin(), (2.0 * t).sin(), (3.0 * t).sin(), (4.0 * t).sin()];
+                acc += item_eval(&mut fis, &x);
+            }
+        }
+        _ => return Err(format!("unknown item {item}")),
+    }
+    Ok(acc)
+}
+
 criterion_group!(
     benches,
     bench_reducers,
@@ -156,4 +231,18 @@ criterion_group!(
     bench_eval,
     bench_sort
 );
-criterion_main!(benches);
+
+fn main() {
+    if let Ok(item) = std::env::var("MMUAV_FUZZY_COUNT") {
+        match count(&item) {
+            Ok(acc) => println!("{item}: {acc}"),
+            Err(e) => {
+                eprintln!("fuzzy bench: {e}");
+                std::process::exit(2);
+            }
+        }
+        return;
+    }
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+}
