@@ -1,6 +1,15 @@
 //! A `log::Log` that prints the core's records on the semihosting console, one line each:
 //! `[LEVEL target] message` (a defmt-like shim over the `log` facade).
+use core::sync::atomic::{AtomicU32, Ordering};
+
 use log::{LevelFilter, Log, Metadata, Record};
+
+static RECORDS: AtomicU32 = AtomicU32::new(0);
+
+/// Records printed so far.
+pub fn records() -> u32 {
+    RECORDS.load(Ordering::Relaxed)
+}
 
 struct SemihostingLogger;
 
@@ -12,6 +21,7 @@ impl Log for SemihostingLogger {
     }
 
     fn log(&self, r: &Record) {
+        RECORDS.fetch_add(1, Ordering::Relaxed);
         crate::out::print(format_args!("[{} {}] {}\n", r.level(), r.target(), r.args()));
     }
 

@@ -18,7 +18,10 @@ mod log_shim;
 mod measure;
 mod out;
 mod stack;
+// Shared with build.rs, host-sim (export) and examples/mcu_items.rs: not every item is used here.
+#[allow(dead_code)]
 mod trajectory;
+#[allow(dead_code)]
 mod workload;
 
 use core::mem::size_of;
@@ -90,6 +93,18 @@ impl Probe for Firmware<'_> {
     }
 }
 
+/// Runs every call unmeasured and no item (only the host-equality comparison runs).
+struct Unmeasured;
+
+impl Probe for Unmeasured {
+    fn measure<R>(&mut self, _item: Item, f: impl FnOnce() -> R) -> R {
+        f()
+    }
+    fn wants(&self, _item: Item) -> bool {
+        false
+    }
+}
+
 #[entry]
 fn main() -> ! {
     log_shim::init();
@@ -117,13 +132,23 @@ fn main() -> ! {
     memory();
     stack_peaks(&traj);
 
+    // Pass 1, unmeasured, with the core's log records on the console: the host-equality check.
+    let eq = workload::replay(&mut Unmeasured, &traj, Some(&host));
+    let ok = equality(&eq);
+    out::print(format_args!(
+        "{{\"item\":\"log\",\"records_printed\":{},\"note\":\"log level Info during the check, off while timing\"}}\n",
+        log_shim::records()
+    ));
+
+    // Pass 2, timed, logging off (formatting a record on the semihosting console would be
+    // counted in the step that logs it; a flight build would log to a buffer).
+    log::set_max_level(log::LevelFilter::Off);
     let mut fw = Firmware {
         timer: &timer,
         samples: [const { Samples::new() }; Item::COUNT],
         notes: [[None; NOTES]; Item::COUNT],
     };
-    let eq = workload::run_all(&mut fw, &traj, Some(&host));
-    let ok = equality(&eq);
+    workload::run_all(&mut fw, &traj, None);
     for item in Item::ALL {
         let i = item.index();
         let stats = fw.samples[i].stats();

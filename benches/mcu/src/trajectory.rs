@@ -32,6 +32,9 @@ pub const INPUT_WORDS: usize = 1 + MEASUREMENT_WORDS + REFERENCE_WORDS;
 pub const COMMAND_WORDS: usize = 15;
 /// Controller variants per step in the host-commands table.
 pub const VARIANTS: usize = 4;
+/// Index of the status word in [`command_words`].
+pub const STATUS_WORD: usize = COMMAND_WORDS - 1;
+
 /// Why a byte string is not a table.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum TableError {

@@ -27,6 +27,8 @@ pub enum Item {
     AdaptiveT2Step,
     Pt2fasmcStep,
     Pt2fasmcType1Step,
+    Pt2fasmcStepKm,
+    Pt2fasmcStepEkm,
     CsmcStepWorst,
     AdaptiveT2StepWorst,
     Pt2fasmcStepWorst,
@@ -53,11 +55,13 @@ pub enum Item {
 
 impl Item {
     /// Every item, in output order.
-    pub const ALL: [Item; 26] = [
+    pub const ALL: [Item; 28] = [
         Item::CsmcStep,
         Item::AdaptiveT2Step,
         Item::Pt2fasmcStep,
         Item::Pt2fasmcType1Step,
+        Item::Pt2fasmcStepKm,
+        Item::Pt2fasmcStepEkm,
         Item::CsmcStepWorst,
         Item::AdaptiveT2StepWorst,
         Item::Pt2fasmcStepWorst,
@@ -96,6 +100,8 @@ impl Item {
             Item::AdaptiveT2Step => "adaptive_t2_step",
             Item::Pt2fasmcStep => "pt2fasmc_step",
             Item::Pt2fasmcType1Step => "pt2fasmc_type1_step",
+            Item::Pt2fasmcStepKm => "pt2fasmc_step_km",
+            Item::Pt2fasmcStepEkm => "pt2fasmc_step_ekm",
             Item::CsmcStepWorst => "csmc_step_worst",
             Item::AdaptiveT2StepWorst => "adaptive_t2_step_worst",
             Item::Pt2fasmcStepWorst => "pt2fasmc_step_worst",
@@ -247,6 +253,27 @@ fn compare(e: &mut Equality, step: usize, got: &[f32; COMMAND_WORDS], want: &[f3
             if e.first_failed_step == u32::MAX {
                 e.first_failed_step = step as u32;
             }
+        }
+    }
+}
+
+/// PT2FASMC's full step with the iterative reducers in every fuzzy system instead of the
+/// default (`Exact`): the same trajectory, no host comparison (the reducers agree to rounding,
+/// not bit for bit).
+pub fn reducer_steps<P: Probe>(p: &mut P, traj: &Trajectory) {
+    for (item, red) in [
+        (Item::Pt2fasmcStepKm, TypeReducer::KarnikMendel),
+        (Item::Pt2fasmcStepEkm, TypeReducer::EnhancedKarnikMendel),
+    ] {
+        if !p.wants(item) {
+            continue;
+        }
+        let mut cfg = ControllerConfig::default();
+        cfg.reducer = red;
+        let Ok(mut c) = Controller::new(Variant::Pt2fasmc, &cfg) else { continue };
+        for i in 0..traj.len() {
+            let Some(s) = traj.step(i) else { break };
+            p.measure(item, || c.step(s.dt, &s.measurement, &s.reference));
         }
     }
 }
@@ -559,6 +586,7 @@ pub fn run_all<P: Probe>(
     host: Option<&HostCommands>,
 ) -> [Equality; VARIANTS] {
     let eq = replay(p, traj, host);
+    reducer_steps(p, traj);
     worst_steps(p, traj);
     fuzzy_estimates(p, traj);
     observer(p, traj);
