@@ -9,10 +9,10 @@
 //! ```
 //!
 //! With `--item`, every measured call goes through `mcu_measured` followed by `mcu_mark`, both
-//! never inlined, after 16 empty measured calls. benches/mcu/host-callgrind.sh runs
-//! `valgrind --tool=callgrind --dump-before='*mcu_measured*' --dump-before='*mcu_mark*'`, so each
-//! dump triggered by `mcu_mark` holds exactly one measured call plus the call overhead, which
-//! the empty calls measure.
+//! never inlined. benches/mcu/host-callgrind.sh runs `valgrind --tool=callgrind
+//! --dump-before='*mcu_measured*' --dump-before='*mcu_mark*'`, so each dump triggered by
+//! `mcu_mark` right after one triggered by `mcu_measured` holds exactly one measured call (plus
+//! the two or three instructions of the calls themselves).
 
 use std::hint::black_box;
 use std::process::ExitCode;
@@ -64,9 +64,6 @@ fn mcu_mark() {
     black_box(())
 }
 
-/// Empty measured calls made first, so the script can subtract the call overhead.
-const OVERHEAD_CALLS: u64 = 16;
-
 impl Probe for Callgrind {
     fn measure<R>(&mut self, _item: Item, f: impl FnOnce() -> R) -> R {
         self.calls += 1;
@@ -101,21 +98,19 @@ fn main() -> ExitCode {
                 eprintln!("mcu_items: --item needs one of the names --list prints");
                 return ExitCode::FAILURE;
             };
-            for _ in 0..OVERHEAD_CALLS {
-                mcu_measured(|| ());
-                mcu_mark();
-            }
             let mut p = Callgrind { item, calls: 0 };
             workload::run_all(&mut p, &traj, None);
             println!(
-                "{{\"item\":\"{}\",\"calls\":{},\"overhead_calls\":{OVERHEAD_CALLS}}}",
+                "{{\"item\":\"{}\",\"calls\":{}}}",
                 item.name(),
                 p.calls
             );
             ExitCode::SUCCESS
         }
         None => {
-            let mut p = Wall { ns: vec![Vec::new(); Item::COUNT] };
+            let mut p = Wall {
+                ns: vec![Vec::new(); Item::COUNT],
+            };
             workload::run_all(&mut p, &traj, None);
             for i in Item::ALL {
                 let v = &mut p.ns[i.index()];

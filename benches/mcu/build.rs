@@ -14,7 +14,9 @@ use mmuav_core::params::ControllerConfig;
 #[path = "src/trajectory.rs"]
 mod trajectory;
 
-use trajectory::{command_words, header, word_bytes, Trajectory, COMMAND_WORDS, MAGIC_COMMANDS, VARIANTS};
+use trajectory::{
+    command_words, header, word_bytes, Trajectory, COMMAND_WORDS, MAGIC_COMMANDS, VARIANTS,
+};
 
 fn main() {
     let out = PathBuf::from(env::var_os("OUT_DIR").expect("cargo sets OUT_DIR"));
@@ -24,10 +26,12 @@ fn main() {
     println!("cargo:rerun-if-changed=data/trajectory.bin");
     println!("cargo:rerun-if-changed=src/trajectory.rs");
 
-    let bytes = fs::read("data/trajectory.bin")
-        .unwrap_or_else(|e| panic!("data/trajectory.bin: {e} (see data/README.md to regenerate it)"));
-    let t = Trajectory::parse(&bytes)
-        .unwrap_or_else(|e| panic!("data/trajectory.bin: {e} (see data/README.md to regenerate it)"));
+    let bytes = fs::read("data/trajectory.bin").unwrap_or_else(|e| {
+        panic!("data/trajectory.bin: {e} (see data/README.md to regenerate it)")
+    });
+    let t = Trajectory::parse(&bytes).unwrap_or_else(|e| {
+        panic!("data/trajectory.bin: {e} (see data/README.md to regenerate it)")
+    });
     let cfg = ControllerConfig::default();
     let mut ctrls: Vec<Controller> = Variant::ALL
         .iter()
@@ -36,7 +40,11 @@ fn main() {
                 .unwrap_or_else(|e| panic!("default configuration of {}: {e}", v.name()))
         })
         .collect();
-    assert_eq!(ctrls.len(), VARIANTS, "the tables store {VARIANTS} variants");
+    assert_eq!(
+        ctrls.len(),
+        VARIANTS,
+        "the tables store {VARIANTS} variants"
+    );
     let mut table = header(&MAGIC_COMMANDS, t.len() as u32, VARIANTS as u32).to_vec();
     for i in 0..t.len() {
         let s = t.step(i).expect("step within the checked length");

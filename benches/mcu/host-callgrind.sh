@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # Host instruction counts of the MCU items: valgrind --tool=callgrind on examples/mcu_items.rs
 # (the same workload and trajectory as the firmware), one run per item. Callgrind dumps its
-# counters on entering `mcu_measured` and `mcu_mark`, so each dump triggered by `mcu_mark` holds
-# one measured call; the first 16 are empty calls, whose minimum is subtracted as overhead.
+# counters on entering `mcu_measured` and `mcu_mark`, so a dump triggered by `mcu_mark` right
+# after one triggered by `mcu_measured` holds exactly one measured call (plus 2-3 instructions
+# of the calls themselves).
 # Prints one JSON line per item (x86-64 instructions, callgrind "Ir"):
-#   {"item":..,"host_instructions":{"min":..,"median":..,"max":..},"calls":..,"overhead":..}
+#   {"item":..,"host_instructions":{"min":..,"median":..,"max":..,"mean":..},"calls":..}
 #   bash benches/mcu/host-callgrind.sh [ITEM...]
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -31,18 +32,18 @@ for f in os.listdir(d):
     if not m:
         continue
     txt = open(os.path.join(d, f)).read()
-    if "--dump-before=" in txt and "mcu_mark" in re.search(r"^desc: Trigger:.*$", txt, re.M).group(0):
-        tot = int(re.search(r"^totals:\s*(\d+)", txt, re.M).group(1))
-        dumps.append((int(m.group(1)), tot))
+    trig = re.search(r"^desc: Trigger:(.*)$", txt, re.M).group(1)
+    tot = int(re.search(r"^totals:\s*(\d+)", txt, re.M).group(1))
+    dumps.append((int(m.group(1)), "mcu_mark" in trig, "mcu_measured" in trig, tot))
 dumps.sort()
-vals = [t for _, t in dumps]
-n0 = info.get("overhead_calls", 16)
-over = min(vals[:n0]) if len(vals) >= n0 else 0
-calls = sorted(max(0, v - over) for v in vals[n0:])
-if not calls:
+# A measured call: the dump on entering mcu_mark right after the dump on entering mcu_measured.
+calls = sorted(t for prev, cur in zip(dumps, dumps[1:]) if prev[2] and cur[1] for t in [cur[3]])
+if len(calls) != info["calls"]:
+    print(json.dumps({"item": item, "error": f"{len(calls)} dumps for {info['calls']} calls"}))
+elif not calls:
     print(json.dumps({"item": item, "calls": 0}))
 else:
     print(json.dumps({"item": item, "host_instructions": {"min": calls[0], "median": calls[len(calls) // 2],
-                      "max": calls[-1], "mean": sum(calls) // len(calls)}, "calls": len(calls), "overhead": over}))
+                      "max": calls[-1], "mean": sum(calls) // len(calls)}, "calls": len(calls)}))
 PY
 done

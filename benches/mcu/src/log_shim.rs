@@ -22,7 +22,12 @@ impl Log for SemihostingLogger {
 
     fn log(&self, r: &Record) {
         RECORDS.fetch_add(1, Ordering::Relaxed);
-        crate::out::print(format_args!("[{} {}] {}\n", r.level(), r.target(), r.args()));
+        crate::out::print(format_args!(
+            "[{} {}] {}\n",
+            r.level(),
+            r.target(),
+            r.args()
+        ));
     }
 
     fn flush(&self) {}

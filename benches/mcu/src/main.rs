@@ -72,7 +72,9 @@ impl Probe for Firmware<'_> {
     }
 
     fn note(&mut self, item: Item, key: &'static str, value: u32, how: Keep) {
-        let Some(slots) = self.notes.get_mut(item.index()) else { return };
+        let Some(slots) = self.notes.get_mut(item.index()) else {
+            return;
+        };
         for slot in slots.iter_mut() {
             match slot {
                 Some((k, v)) if *k == key => {
@@ -108,7 +110,9 @@ impl Probe for Unmeasured {
 #[entry]
 fn main() -> ! {
     log_shim::init();
-    let Some(mut cp) = cortex_m::Peripherals::take() else { out::exit(false) };
+    let Some(mut cp) = cortex_m::Peripherals::take() else {
+        out::exit(false)
+    };
     let mut timer = Timer::new(&mut cp.SYST);
     let cal = timer.calibrate();
     out::json_calibration(&cal);
@@ -116,14 +120,20 @@ fn main() -> ! {
     let traj = match Trajectory::parse(TRAJECTORY) {
         Ok(t) => t,
         Err(e) => {
-            out::print(format_args!("{{\"item\":\"error\",\"message\":\"{}\"}}\n", e));
+            out::print(format_args!(
+                "{{\"item\":\"error\",\"message\":\"{}\"}}\n",
+                e
+            ));
             out::exit(false)
         }
     };
     let host = match HostCommands::parse(HOST_COMMANDS) {
         Ok(h) => h,
         Err(e) => {
-            out::print(format_args!("{{\"item\":\"error\",\"message\":\"host commands: {}\"}}\n", e));
+            out::print(format_args!(
+                "{{\"item\":\"error\",\"message\":\"host commands: {}\"}}\n",
+                e
+            ));
             out::exit(false)
         }
     };
@@ -172,7 +182,10 @@ struct Extra {
 
 impl Extra {
     fn new() -> Self {
-        Extra { buf: [0; 128], len: 0 }
+        Extra {
+            buf: [0; 128],
+            len: 0,
+        }
     }
     fn push(&mut self, key: &str, v: u32) {
         use core::fmt::Write;
@@ -239,8 +252,12 @@ fn memory() {
 /// trajectory after step 0 warmed the controller up.
 fn stack_peaks(traj: &Trajectory) {
     for v in Variant::ALL {
-        let Some(mut c) = workload::controller(v) else { continue };
-        let (Some(s0), Some(s1)) = (traj.step(0), traj.step(1)) else { return };
+        let Some(mut c) = workload::controller(v) else {
+            continue;
+        };
+        let (Some(s0), Some(s1)) = (traj.step(0), traj.step(1)) else {
+            return;
+        };
         let _ = c.step(s0.dt, &s0.measurement, &s0.reference);
         let (bytes, _cmd) = stack::peak(|| c.step(s1.dt, &s1.measurement, &s1.reference));
         match bytes {

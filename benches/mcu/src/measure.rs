@@ -45,7 +45,12 @@ fn elapsed(start: u32, end: u32) -> u32 {
 fn nop_block() {
     // SAFETY-free asm: 4 000 `nop`s, nothing else (no memory, no registers).
     unsafe {
-        core::arch::asm!(".rept 4000", "nop", ".endr", options(nomem, nostack, preserves_flags));
+        core::arch::asm!(
+            ".rept 4000",
+            "nop",
+            ".endr",
+            options(nomem, nostack, preserves_flags)
+        );
     }
 }
 
@@ -57,7 +62,11 @@ impl Timer {
         syst.clear_current();
         syst.enable_counter();
         Timer {
-            cal: Calibration { ticks_for_block: 0, instructions_per_tick: 1, overhead_ticks: 0 },
+            cal: Calibration {
+                ticks_for_block: 0,
+                instructions_per_tick: 1,
+                overhead_ticks: 0,
+            },
         }
     }
 
@@ -76,8 +85,12 @@ impl Timer {
             let e = now();
             over = over.min(elapsed(s, e));
         }
-        let per = if best == 0 { 1 } else { (CAL_NOPS + best / 2) / best };
-        self.cal = Calibration { ticks_for_block: best, instructions_per_tick: per, overhead_ticks: over };
+        let per = (CAL_NOPS + best / 2).checked_div(best).unwrap_or(1);
+        self.cal = Calibration {
+            ticks_for_block: best,
+            instructions_per_tick: per,
+            overhead_ticks: over,
+        };
         self.cal
     }
 
@@ -117,7 +130,13 @@ pub struct Stats {
 impl<const CAP: usize> Samples<CAP> {
     /// No samples yet.
     pub const fn new() -> Self {
-        Samples { v: [0; CAP], len: 0, count: 0, min: u32::MAX, max: 0 }
+        Samples {
+            v: [0; CAP],
+            len: 0,
+            count: 0,
+            min: u32::MAX,
+            max: 0,
+        }
     }
 
     /// Adds one sample.
@@ -143,6 +162,11 @@ impl<const CAP: usize> Samples<CAP> {
             }
         }
         let median = v.get(v.len() / 2).copied().unwrap_or(0);
-        Stats { min: if self.count == 0 { 0 } else { self.min }, median, max: self.max, count: self.count }
+        Stats {
+            min: if self.count == 0 { 0 } else { self.min },
+            median,
+            max: self.max,
+            count: self.count,
+        }
     }
 }

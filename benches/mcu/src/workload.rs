@@ -11,13 +11,15 @@
 use core::hint::black_box;
 
 use mmuav_core::allocation::RotorAllocator;
-use mmuav_core::observer::DisturbanceObserver;
 use mmuav_core::controller::{Controller, Variant};
-use mmuav_core::params::ControllerConfig;
 use mmuav_core::fuzzy::{Firing, RuleBase, SortOrder, TypeReducer};
+use mmuav_core::observer::DisturbanceObserver;
+use mmuav_core::params::ControllerConfig;
 use mmuav_core::signals::{Command, Measurement, Reference};
 
-use crate::trajectory::{command_words, HostCommands, Trajectory, COMMAND_WORDS, STATUS_WORD, VARIANTS};
+use crate::trajectory::{
+    command_words, HostCommands, Trajectory, COMMAND_WORDS, STATUS_WORD, VARIANTS,
+};
 
 /// Everything measured, in output order.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -185,7 +187,7 @@ pub fn within_tolerance(k: usize, target: f32, host: f32) -> bool {
     if !(target.is_finite() && host.is_finite()) {
         return false;
     }
-    libm::fabsf(target - host) <= REL_TOL * libm::fmaxf(1.0, libm::fabsf(host))
+    (target - host).abs() <= REL_TOL * host.abs().max(1.0)
 }
 
 fn variant_items(v: Variant) -> (Item, Item) {
@@ -209,7 +211,10 @@ pub fn replay<P: Probe>(
     traj: &Trajectory,
     host: Option<&HostCommands>,
 ) -> [Equality; VARIANTS] {
-    let mut eq = [Equality { first_failed_step: u32::MAX, ..Equality::default() }; VARIANTS];
+    let mut eq = [Equality {
+        first_failed_step: u32::MAX,
+        ..Equality::default()
+    }; VARIANTS];
     for (vi, v) in Variant::ALL.iter().copied().enumerate() {
         let (item, _) = variant_items(v);
         let Some(e) = eq.get_mut(vi) else { break };
@@ -227,7 +232,9 @@ pub fn replay<P: Probe>(
             } else {
                 c.step(s.dt, &s.measurement, &s.reference)
             };
-            let Some(want) = host.and_then(|h| h.get(i, vi)) else { continue };
+            let Some(want) = host.and_then(|h| h.get(i, vi)) else {
+                continue;
+            };
             compare(e, i, &command_words(&cmd), &want);
         }
         if host.is_some_and(|h| h.len() != traj.len()) {
@@ -243,10 +250,10 @@ fn compare(e: &mut Equality, step: usize, got: &[f32; COMMAND_WORDS], want: &[f3
         if t.to_bits() != h.to_bits() {
             e.differing += 1;
         }
-        let d = libm::fabsf(t - h);
+        let d = (t - h).abs();
         if d.is_finite() {
-            e.max_abs_diff = libm::fmaxf(e.max_abs_diff, d);
-            e.max_rel_diff = libm::fmaxf(e.max_rel_diff, d / libm::fmaxf(1.0, libm::fabsf(h)));
+            e.max_abs_diff = e.max_abs_diff.max(d);
+            e.max_rel_diff = e.max_rel_diff.max(d / h.abs().max(1.0));
         }
         if !within_tolerance(k, t, h) {
             e.failed += 1;
@@ -268,9 +275,13 @@ pub fn reducer_steps<P: Probe>(p: &mut P, traj: &Trajectory) {
         if !p.wants(item) {
             continue;
         }
-        let mut cfg = ControllerConfig::default();
-        cfg.reducer = red;
-        let Ok(mut c) = Controller::new(Variant::Pt2fasmc, &cfg) else { continue };
+        let cfg = ControllerConfig {
+            reducer: red,
+            ..ControllerConfig::default()
+        };
+        let Ok(mut c) = Controller::new(Variant::Pt2fasmc, &cfg) else {
+            continue;
+        };
         for i in 0..traj.len() {
             let Some(s) = traj.step(i) else { break };
             p.measure(item, || c.step(s.dt, &s.measurement, &s.reference));
@@ -365,13 +376,21 @@ fn fuzzy_items(n: usize) -> (Item, [Item; 3], [Item; 3]) {
         (
             Item::FiringN9,
             [Item::ReduceKmN9, Item::ReduceEkmN9, Item::ReduceExactN9],
-            [Item::ReduceKmN9Worst, Item::ReduceEkmN9Worst, Item::ReduceExactN9Worst],
+            [
+                Item::ReduceKmN9Worst,
+                Item::ReduceEkmN9Worst,
+                Item::ReduceExactN9Worst,
+            ],
         )
     } else {
         (
             Item::FiringN81,
             [Item::ReduceKmN81, Item::ReduceEkmN81, Item::ReduceExactN81],
-            [Item::ReduceKmN81Worst, Item::ReduceEkmN81Worst, Item::ReduceExactN81Worst],
+            [
+                Item::ReduceKmN81Worst,
+                Item::ReduceEkmN81Worst,
+                Item::ReduceExactN81Worst,
+            ],
         )
     }
 }
@@ -393,7 +412,7 @@ fn fuzzy_inputs<const INPUTS: usize>(m: &Measurement, r: &Reference) -> [f32; IN
     ];
     let mut x = [0.0; INPUTS];
     for (d, s) in x.iter_mut().zip(e.iter()) {
-        *d = libm::fminf(1.0, libm::fmaxf(-1.0, *s));
+        *d = s.clamp(-1.0, 1.0);
     }
     x
 }
@@ -416,7 +435,11 @@ pub fn fuzzy<P: Probe, const INPUTS: usize, const N: usize>(p: &mut P, traj: &Tr
     };
     let mut rng = Rng::new(0xF022_0000 ^ N as u32);
     let th: [f32; N] = theta(&mut rng);
-    let mut orders = [SortOrder::<N>::new(), SortOrder::<N>::new(), SortOrder::<N>::new()];
+    let mut orders = [
+        SortOrder::<N>::new(),
+        SortOrder::<N>::new(),
+        SortOrder::<N>::new(),
+    ];
     for i in 0..traj.len() {
         let Some(s) = traj.step(i) else { break };
         let x: [f32; INPUTS] = fuzzy_inputs(&s.measurement, &s.reference);
@@ -464,19 +487,21 @@ fn random_firing<const N: usize>(rng: &mut Rng, draw: usize) -> Firing<N> {
             0 => {
                 let a = rng.unit();
                 let b = rng.unit();
-                (libm::fminf(a, b), libm::fmaxf(a, b))
+                (a.min(b), a.max(b))
             }
             1 => {
                 let u = rng.range(0.5, 1.0);
                 (u * rng.range(0.0, 0.1), u)
             }
             _ => {
-                let u = libm::expf(rng.range(-8.0, 0.0));
+                // strengths skewed towards 0: a few rules dominate
+                let a = rng.unit();
+                let u = a * a * a * a * a * a;
                 (u * rng.range(0.1, 1.0), u)
             }
         };
-        f.lower[l] = libm::fmaxf(lo, 1e-6);
-        f.upper[l] = libm::fmaxf(up, f.lower[l]);
+        f.lower[l] = lo.max(1e-6);
+        f.upper[l] = up.max(f.lower[l]);
     }
     f
 }
@@ -488,12 +513,19 @@ pub fn allocation<P: Probe>(p: &mut P, traj: &Trajectory) {
     let cfg = ControllerConfig::default();
     let alloc = RotorAllocator::new(&cfg.physical);
     if p.wants(Item::Allocation) {
-        let Some(mut c) = controller(Variant::Pt2fasmc) else { return };
+        let Some(mut c) = controller(Variant::Pt2fasmc) else {
+            return;
+        };
         for i in 0..traj.len() {
             let Some(s) = traj.step(i) else { break };
             let u = c.step(s.dt, &s.measurement, &s.reference).u;
             let a = p.measure(Item::Allocation, || alloc.allocate(black_box(&u)));
-            p.note(Item::Allocation, "saturated", u32::from(a.saturated), Keep::Sum);
+            p.note(
+                Item::Allocation,
+                "saturated",
+                u32::from(a.saturated),
+                Keep::Sum,
+            );
         }
     }
     if p.wants(Item::AllocationWorst) {
@@ -510,7 +542,12 @@ pub fn allocation<P: Probe>(p: &mut P, traj: &Trajectory) {
             ];
             let al = if draw % 2 == 0 { &alloc } else { &failed };
             let a = p.measure(Item::AllocationWorst, || al.allocate(black_box(&u)));
-            p.note(Item::AllocationWorst, "saturated", u32::from(a.saturated), Keep::Sum);
+            p.note(
+                Item::AllocationWorst,
+                "saturated",
+                u32::from(a.saturated),
+                Keep::Sum,
+            );
         }
     }
 }
@@ -523,11 +560,20 @@ pub fn fuzzy_estimates<P: Probe>(p: &mut P, traj: &Trajectory) {
     if !p.wants(Item::FuzzyEstimates) {
         return;
     }
-    let Some(mut c) = controller(Variant::Pt2fasmc) else { return };
+    let Some(mut c) = controller(Variant::Pt2fasmc) else {
+        return;
+    };
     for i in 0..traj.len() {
         let Some(s) = traj.step(i) else { break };
         let m = &s.measurement;
-        let pos = [m.attitude[0], m.attitude[1], m.attitude[2], m.position[2], m.position[0], m.position[1]];
+        let pos = [
+            m.attitude[0],
+            m.attitude[1],
+            m.attitude[2],
+            m.position[2],
+            m.position[0],
+            m.position[1],
+        ];
         let vel = [
             m.attitude_rate[0],
             m.attitude_rate[1],
@@ -544,7 +590,12 @@ pub fn fuzzy_estimates<P: Probe>(p: &mut P, traj: &Trajectory) {
             }
             ok & black_box(am.arm(m.joint, m.joint_rate)).ok
         });
-        p.note(Item::FuzzyEstimates, "degenerate", u32::from(!ok), Keep::Sum);
+        p.note(
+            Item::FuzzyEstimates,
+            "degenerate",
+            u32::from(!ok),
+            Keep::Sum,
+        );
         let _ = c.step(s.dt, &s.measurement, &s.reference);
     }
 }
