@@ -21,6 +21,8 @@ fi
 step "set-up: Debian packages"
 need=()
 command -v qemu-system-arm >/dev/null 2>&1 || need+=(qemu-system-arm)
+# llvm-size / llvm-nm / llvm-objdump: the MCU firmware's size and panic-path report (run.sh).
+command -v llvm-objdump >/dev/null 2>&1 || need+=(llvm)
 if ((${#need[@]})); then
     export DEBIAN_FRONTEND=noninteractive
     apt-get update -qq
@@ -54,7 +56,7 @@ export MMUAV_BIN_DIR="$root/target/ci"
 
 if [ -f benches/mcu/Cargo.toml ]; then
     step "MCU firmware under QEMU (mps2-an386, Cortex-M4F)"
-    (cd benches/mcu && cargo run --release)
+    (cd benches/mcu && cargo build --release --bins && cargo run --release)
 fi
 
 step "all tests passed"

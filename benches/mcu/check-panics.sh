@@ -1,26 +1,25 @@
 #!/usr/bin/env bash
-# Is any panic path linked into the firmware ELF?  In a release build with LTO and
-# --gc-sections the linker keeps the panic handler (`rust_begin_unwind`) only if some reachable
-# code calls it, so its absence means no reachable panic path. If it is there, list every
-# function that calls into core's panic machinery.
-#   bash check-panics.sh ELF     exit 0 = no panic path, 1 = some remain (listed)
+# Is any panic path linked into a firmware ELF?  In a release build with LTO and --gc-sections
+# the linker keeps the panic handler (`rust_begin_unwind`) only if some reachable code calls
+# it, so its absence means no reachable panic path. If it is there, list every call into
+# core's panic machinery: calling function, panic entry, and the source line that holds it
+# (innermost frame outside the Rust standard library, from the debug line tables).
+#   bash check-panics.sh ELF     exit 0 = no panic path, 1 = some remain (listed), 2 = no tools
 set -euo pipefail
 elf=$1
-nm=$(command -v llvm-nm || true)
-objdump=$(command -v llvm-objdump || true)
-if [ -z "$nm" ] || [ -z "$objdump" ]; then
-    echo "panic check: llvm-nm/llvm-objdump not found"; exit 2
-fi
+for t in llvm-nm llvm-objdump llvm-addr2line; do
+    command -v "$t" >/dev/null 2>&1 || { echo "panic check: $t not found (Debian package llvm)"; exit 2; }
+done
 pat='rust_begin_unwind|core::panicking::|core::result::unwrap_failed|core::option::(unwrap|expect)_failed|core::slice::index::|core::str::slice_error_fail|panic_bounds_check|panic_already_borrowed|core::cell::panic_'
-syms=$("$nm" -C "$elf" | grep -E "$pat" || true)
+syms=$(llvm-nm -C "$elf" | grep -E "$pat" || true)
 if [ -z "$syms" ]; then
-    echo "panic check: PASS: no panic handler and no core::panicking symbol linked"
+    echo "panic check: PASS: $(basename "$elf"): no panic handler and no core::panicking symbol linked"
     exit 0
 fi
-echo "panic check: panic machinery linked:"
+echo "panic check: $(basename "$elf"): panic machinery linked:"
 echo "$syms" | sed 's/^/    /'
-echo "callers (function: panic target):"
-"$objdump" -d -C --no-show-raw-insn "$elf" | awk -v pat="$pat" '
+echo "call sites (count, function -> panic entry @ source line):"
+llvm-objdump -d -C --no-show-raw-insn "$elf" | awk -v pat="$pat" '
     /^[0-9a-f]+ <.*>:$/ {
         name = $0; sub(/^[0-9a-f]+ </, "", name); sub(/>:$/, "", name)
         if (name !~ /^\$[adt](\.|$)/) fn = name
@@ -28,7 +27,13 @@ echo "callers (function: panic target):"
     }
     /^ +[0-9a-f]+:/ && $0 ~ pat && $0 ~ /<[^>]*>/ {
         t = $0; sub(/^[^<]*</, "", t); sub(/>.*$/, "", t)
-        if (fn !~ pat) print "    " fn "  ->  " t
+        a = $1; sub(/:$/, "", a)
+        if (fn !~ pat) print a "\t" fn "\t" t
     }
-' | sed -E 's/::h[0-9a-f]{16}//g' | sort | uniq -c | sort -rn
+' | while IFS=$'\t' read -r addr fn target; do
+    line=$(llvm-addr2line -e "$elf" -i "0x$addr" | grep -v -E '/rustc/|/\.cargo/|^\?' | grep -v ':0$' | head -1 || true)
+    [ -n "$line" ] || line=$(llvm-addr2line -e "$elf" -i "0x$addr" | grep -v -E '/rustc/|/\.cargo/' | head -1 || true)
+    line=${line#"$(cd "$(dirname "$0")/../.." && pwd)/"}
+    echo "$fn -> $target @ ${line:-?}"
+done | sed -E 's/::h[0-9a-f]{16}//g; s/ \(discriminator [0-9]+\)//' | sort | uniq -c | sort -k2 | sed 's/^/    /'
 exit 1

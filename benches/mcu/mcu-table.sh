@@ -8,6 +8,7 @@ cd "$(dirname "$0")"
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
 status=0
+cargo build --release --bins -q
 cargo run --release -q >"$out/mcu.jsonl" 2>"$out/mcu.stderr" || status=$?
 if [ "${1:-}" = "--host" ]; then
     bash host-callgrind.sh >"$out/host.jsonl"
@@ -59,6 +60,9 @@ for d in mcu:
         row += (" %d / %d / %d |" % (x["min"], x["median"], x["max"])) if x else " |"
     print(row)
 PY
+echo
+echo "Sizes and panic-path check (run.sh, llvm-size / llvm-nm / llvm-objdump):"
+sed -n '/^== section sizes/,$p' "$out/mcu.stderr" | grep -v -E '^ *Running|^ *Finished|^\{' || true
 if [ "$status" != 0 ]; then
     echo "firmware run failed (exit $status); its stderr:" >&2
     cat "$out/mcu.stderr" >&2

@@ -1,16 +1,30 @@
 #!/usr/bin/env bash
-# Cargo runner of the MCU firmware (see .cargo/config.toml): prints the ELF's section sizes and
-# the panic-path check to stderr, then runs the firmware under QEMU's mps2-an386 (Cortex-M4F)
-# with -icount shift=0 (1 instruction = 1 ns of virtual time, so SysTick counts instructions).
-# The firmware's exit status (semihosting) is this script's.
+# Cargo runner of the MCU firmware (see .cargo/config.toml). To stderr: the ELF's section sizes,
+# the core's footprint (if the footprint bins are built: `cargo build --release --bins`) and the
+# panic-path check. Then runs the firmware under QEMU's mps2-an386 (Cortex-M4F) with
+# -icount shift=0 (1 instruction = 1 ns of virtual time, so SysTick counts instructions);
+# the firmware's JSON lines go to stdout, and its semihosting exit status is this script's.
 set -euo pipefail
 elf=$1
 shift
+here=$(cd "$(dirname "$0")" && pwd)
+dir=$(dirname "$elf")
 {
     echo "== section sizes of $elf (llvm-size -A)"
-    if command -v llvm-size >/dev/null 2>&1; then llvm-size -A "$elf"; else echo "llvm-size not found"; fi
+    if command -v llvm-size >/dev/null 2>&1; then
+        llvm-size -A "$elf" | grep -v -E '^\.(debug|comment|ARM)'
+        if [ -x "$dir/footprint" ] && [ -x "$dir/footprint_baseline" ]; then
+            echo "== the core alone: footprint minus footprint_baseline (llvm-size, bytes)"
+            read -r ft fd fb _ < <(llvm-size "$dir/footprint" | tail -1)
+            read -r bt bd bb _ < <(llvm-size "$dir/footprint_baseline" | tail -1)
+            echo "core flash (text+data) $((ft + fd - bt - bd)), core static RAM (data+bss) $((fd + fb - bd - bb))"
+        fi
+    else
+        echo "llvm-size not found (Debian package llvm)"
+    fi
     echo "== panic-path check"
-    bash "$(dirname "$0")/check-panics.sh" "$elf" || true
+    bash "$here/check-panics.sh" "$elf" || true
+    if [ -x "$dir/footprint" ]; then bash "$here/check-panics.sh" "$dir/footprint" || true; fi
 } >&2
 exec qemu-system-arm -cpu cortex-m4 -machine mps2-an386 -nographic \
     -semihosting-config enable=on,target=native -icount shift=0 -kernel "$elf" "$@"
