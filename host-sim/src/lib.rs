@@ -9,12 +9,14 @@
 //! - [`sim`]: the closed loop [`sim::Simulation`] (controller f32, plant f64, faults, noise).
 //! - [`metrics`]: ISE/IAE/ITAE, J1/J2 (104)-(105) and `summary.json`.
 //! - [`output`]: the run output files (`timeseries.csv`, `events.csv`, `summary.json`).
+//! - [`plots`]: the paper's figures (PNG, SVG) drawn from the run output files.
 //! - [`runner`]: whole runs of one controller or all of them.
 
 pub mod faults;
 pub mod metrics;
 pub mod output;
 pub mod plant;
+pub mod plots;
 pub mod runner;
 pub mod scenario;
 pub mod sim;
