@@ -1,5 +1,5 @@
 //! The closed loop: the flight core's [`Controller`] (f32, through its `step`, exactly as the
-//! firmware runs it) against the f64 [`plant`](crate::plant), with the faults, parameter
+//! firmware runs it) against the f64 [`crate::plant`], with the faults, parameter
 //! changes, disturbances and sensor noise of a [`Scenario`].
 //!
 //! One [`Simulation::step`] is one control period `dt`:
