@@ -220,7 +220,10 @@ pub fn tables(s: &Summary, dt: f64) -> String {
             5.73 / 2.28
         );
     }
-    let _ = writeln!(o, "\nTable 6: performance criteria in faulty operation");
+    let _ = writeln!(
+        o,
+        "\nTable 6 layout: ISE, IAE, ITAE of x, y, z (paper rows: its faulty-operation run)"
+    );
     let _ = writeln!(
         o,
         "{:<6} {:<24} {:>10} {:>10} {:>10}",

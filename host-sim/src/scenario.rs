@@ -701,6 +701,12 @@ mod tests {
         ))
         .unwrap();
         assert!(s1.duration_s > 125.0);
+        let n = Scenario::load(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../scenarios/scenario2-nominal.toml"
+        ))
+        .unwrap();
+        assert!(n.faults.is_empty() && n.parameter_changes.is_empty() && !n.disturbance.enabled);
     }
 
     #[test]
