@@ -573,12 +573,15 @@ impl Scenario {
         positive("envelope.max_tilt_rad", e.max_tilt_rad)?;
         positive("envelope.max_speed_m_s", e.max_speed_m_s)?;
         positive("envelope.max_rate_rad_s", e.max_rate_rad_s)?;
+        let mut cfg = mmuav_core::params::ControllerConfig::default();
         for (k, v) in &self.controller.params {
             if !v.is_finite() {
                 return Err(ScenarioError::Invalid(format!(
                     "controller.params.{k}: must be finite (got {v})"
                 )));
             }
+            cfg.set_param(k, *v)
+                .map_err(|e| ScenarioError::Invalid(format!("controller.params.{k}: {e}")))?;
         }
         if self.metrics.chattering_samples == 0 {
             return Err(ScenarioError::Invalid(
@@ -741,6 +744,9 @@ mod tests {
             let e = Scenario::from_toml_str(&t).unwrap_err().to_string();
             assert!(e.contains(key), "{key}: {e}");
         }
+        let t = base().replacen("params = {}", "params = { NO_SUCH_GAIN = 1.0 }", 1);
+        let e = Scenario::from_toml_str(&t).unwrap_err().to_string();
+        assert!(e.contains("controller.params.NO_SUCH_GAIN"), "{e}");
         let t = base().replacen("magnitude = 0.", "magnitude = 1.", 1);
         let e = Scenario::from_toml_str(&t).unwrap_err().to_string();
         assert!(e.contains("faults[0].magnitude"), "{e}");
