@@ -509,8 +509,16 @@ impl Simulation {
         });
     }
 
-    /// What the controller sees now: the state in f32, plus the scenario's seeded noise.
+    /// What the controller sees now: the state in f32, plus the scenario's seeded noise. This
+    /// is exactly the measurement the next [`Simulation::step`] hands to the controller (the
+    /// noise generator is not advanced here).
     pub fn measurement(&self) -> Measurement {
+        let mut rng = self.rng.clone();
+        self.measure(Some(&mut rng))
+    }
+
+    /// The state in f32 without noise.
+    pub fn true_measurement(&self) -> Measurement {
         self.measure(None)
     }
 
@@ -890,6 +898,14 @@ mod tests {
         };
         let a = run(&sc);
         assert_eq!(a, run(&sc));
+        let sim = Simulation::new(&sc, Variant::Csmc).unwrap();
+        let (m, t) = (sim.measurement(), sim.true_measurement());
+        assert_eq!(
+            m,
+            sim.measurement(),
+            "measurement() does not advance the noise"
+        );
+        assert_ne!(m.position, t.position);
         sc.noise.seed += 1;
         assert_ne!(a, run(&sc));
     }
