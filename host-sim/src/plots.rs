@@ -612,6 +612,8 @@ struct LegendItem {
     label: String,
     color: RGBColor,
     dash: Dash,
+    /// The run it names (`None`: a reference or other non-run item).
+    run: Option<usize>,
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -620,6 +622,8 @@ struct LegendItem {
 
 #[derive(Debug, Clone)]
 struct Curve {
+    /// The run whose measured column this is (`None` for a reference).
+    run: Option<usize>,
     color: RGBColor,
     dash: Dash,
     points: Vec<(f64, f64)>,
@@ -852,10 +856,11 @@ fn draw_polyline<DB: DrawingBackend>(
             pts.push(*p);
         }
     }
-    let (offsets, width): (&[(i32, i32)], u32) = if bitmap {
-        (&[(0, 0), (1, 0), (0, 1), (1, 1)], 1)
-    } else {
-        (&[(0, 0)], 2)
+    let (offsets, width): (&[(i32, i32)], u32) = match (bitmap, dash) {
+        (true, Dash::Solid) => (&[(0, 0), (1, 0), (0, 1), (1, 1)], 1),
+        (true, Dash::Dashed) => (&[(0, 0), (0, 1)], 1),
+        (false, Dash::Solid) => (&[(0, 0)], 2),
+        (false, Dash::Dashed) => (&[(0, 0)], 1),
     };
     for (dx, dy) in offsets {
         let shifted: Vec<(i32, i32)> = pts.iter().map(|p| (p.0 + dx, p.1 + dy)).collect();
@@ -920,6 +925,8 @@ impl Figure for TimeFigure {
                     draw_polyline(root, &px, c.color, c.dash, bitmap)?;
                 }
             }
+            // Event lines, numbered at the top; close numbers are stacked, not overprinted.
+            let mut last: Option<(i32, i32)> = None;
             for (n, m) in self.markers.iter().enumerate() {
                 chart.draw_series(DashedLineSeries::new(
                     vec![(m.t, y0), (m.t, y1)],
@@ -927,11 +934,17 @@ impl Figure for TimeFigure {
                     4,
                     m.color.stroke_width(1),
                 ))?;
-                chart.draw_series(std::iter::once(Text::new(
+                let (x, top) = chart.plotting_area().map_coordinate(&(m.t, y1));
+                let level = match last {
+                    Some((lx, l)) if x - lx < 16 => (l + 1) % 4,
+                    _ => 0,
+                };
+                last = Some((x, level));
+                root.draw(&Text::new(
                     format!("{}", n + 1),
-                    (m.t, y1),
+                    (x + 3, top + 1 + 15 * level),
                     font(14).color(&m.color),
-                )))?;
+                ))?;
             }
         }
         Ok(())
@@ -1188,6 +1201,7 @@ fn panel_curves(ctx: &Context, col: &str, reference: Option<&str>, skip_zero: bo
                 continue;
             }
             curves.push(Curve {
+                run: Some(i),
                 color: ctx.color(i),
                 dash: Dash::Solid,
                 points: decimate(r.t(), y, MAX_DRAWN_POINTS),
@@ -1200,6 +1214,7 @@ fn panel_curves(ctx: &Context, col: &str, reference: Option<&str>, skip_zero: bo
             if let Some(r) = longest(ctx.runs, rc) {
                 if let Some(y) = r.column(rc) {
                     curves.push(Curve {
+                        run: None,
                         color: REF_COLOR,
                         dash: Dash::Dashed,
                         points: decimate(r.t(), y, MAX_DRAWN_POINTS),
@@ -1211,6 +1226,7 @@ fn panel_curves(ctx: &Context, col: &str, reference: Option<&str>, skip_zero: bo
                 let r = &ctx.runs[i];
                 if let Some(y) = r.column(rc) {
                     curves.push(Curve {
+                        run: None,
                         color: ctx.color(i),
                         dash: Dash::Dashed,
                         points: decimate(r.t(), y, MAX_DRAWN_POINTS),
@@ -1249,17 +1265,51 @@ fn time_figure(
     let dashed = panels
         .iter()
         .any(|p| p.curves.iter().any(|c| c.dash == Dash::Dashed));
-    if !dashed {
-        header.legend.retain(|l| l.dash != Dash::Dashed);
+    let drawn = |i: usize| {
+        panels
+            .iter()
+            .any(|p| p.curves.iter().any(|c| c.run == Some(i)))
+    };
+    header.legend.retain(|l| match l.run {
+        Some(i) => drawn(i),
+        None => dashed,
+    });
+    let per_run: Vec<&str> = specs
+        .iter()
+        .filter_map(|(_, _, _, r)| *r)
+        .filter(|r| !same_in_all(ctx.runs, r))
+        .collect();
+    if !per_run.is_empty() {
+        header.footer.insert(
+            0,
+            format!(
+                "Dashed in a controller's colour: that controller's own {} (they differ between \
+                 runs).",
+                per_run
+                    .iter()
+                    .map(|r| display_name(r))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        );
     }
+    let footer_lines = header.footer.len() as u32;
     Some(TimeFigure {
         header,
         panels,
         cols,
         t_range: ctx.t_range,
         markers: ctx.markers.clone(),
-        size: (1700, 260 + 340 * rows + 20 * ctx.footer.len() as u32),
+        size: (1700, 260 + 340 * rows + 20 * footer_lines),
     })
+}
+
+/// A column name as printed (`phi_d` -> `φ_d`).
+fn display_name(col: &str) -> String {
+    col.replace("theta", "θ")
+        .replace("phi", "φ")
+        .replace("psi", "ψ")
+        .replace("tau", "τ")
 }
 
 fn event_label(e: &Event) -> String {
@@ -1383,6 +1433,7 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
             },
             color: controller_color(&r.controller, i),
             dash: Dash::Solid,
+            run: Some(i),
         })
         .collect();
     let t0 = runs
@@ -1409,6 +1460,7 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
             label: "reference".into(),
             color: REF_COLOR,
             dash: Dash::Dashed,
+            run: None,
         }]
     };
     let truth = || {
@@ -1416,6 +1468,7 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
             label: "true disturbance (103)".into(),
             color: REF_COLOR,
             dash: Dash::Dashed,
+            run: None,
         }]
     };
     let mut written = Vec::new();
@@ -1501,7 +1554,7 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
         (
             5,
             "disturbances_1_4",
-            "Disturbance estimates of α1..α4 (solid) and true values (dashed)",
+            "Disturbance estimates of α1..α4 against the true disturbances",
             vec![
                 ("α1 (roll channel)", "α1 (rad/s²)", "dhat_1", Some("d_1")),
                 ("α2 (pitch channel)", "α2 (rad/s²)", "dhat_2", Some("d_2")),
@@ -1514,7 +1567,7 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
         (
             6,
             "disturbances_5_7",
-            "Disturbance estimates of α5, α6, α71, α72 (solid) and true values (dashed)",
+            "Disturbance estimates of α5, α6, α71, α72 against the true disturbances",
             vec![
                 ("α5 (x channel)", "α5 (m/s²)", "dhat_5", Some("d_5")),
                 ("α6 (y channel)", "α6 (m/s²)", "dhat_6", Some("d_6")),
@@ -1651,6 +1704,7 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
                 },
                 color,
                 dash: Dash::Solid,
+                run: None,
             });
             series.push(BarSeries { color, values });
         }
@@ -1670,6 +1724,7 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
                 label: "paper, Table 6 (proposed method)".into(),
                 color: PAPER_COLOR,
                 dash: Dash::Solid,
+                run: None,
             });
             footer.push(
                 "The paper's values depend on its initial state and sampling, which it does not \
