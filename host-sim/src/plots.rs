@@ -677,6 +677,8 @@ struct PathFigure {
 #[derive(Debug, Clone)]
 struct BarSeries {
     color: RGBColor,
+    /// The run was stopped as diverged (its integrals cover a shorter time).
+    diverged: bool,
     /// `values[criterion][axis]`.
     values: [[Option<f64>; 3]; 3],
 }
@@ -983,7 +985,7 @@ impl Figure for PathFigure {
             .label_style(font(15))
             .light_grid_style(GRID_COLOR)
             .bold_grid_style(GRID_COLOR.mix(0.9))
-            .max_light_lines(4)
+            .max_light_lines(2)
             .x_formatter(&|v| tick_label(*v, xr.1 - xr.0))
             .y_formatter(&|v| tick_label(*v, zr.1 - zr.0))
             .z_formatter(&|v| tick_label(*v, yr.1 - yr.0))
@@ -995,7 +997,7 @@ impl Figure for PathFigure {
         let labels = [
             ("x (m)", (0.5 * (xr.0 + xr.1), zr.0, yr.1 + 0.22 * ys)),
             ("y (m)", (xr.1 + 0.22 * xs, zr.0, 0.5 * (yr.0 + yr.1))),
-            ("z (m)", (xr.0, zr.1, yr.1)),
+            ("z (m)", (xr.0, zr.1 + 0.07 * (zr.1 - zr.0), yr.1)),
         ];
         for (text, at) in labels {
             chart.draw_series(std::iter::once(Text::new(text, at, lab.clone())))?;
@@ -1047,7 +1049,7 @@ impl Figure for BarFigure {
                 .flat_map(|s| s.values[k].iter().flatten().copied())
                 .filter(|v| v.is_finite())
                 .fold(0.0f64, f64::max);
-            let top = if top > 0.0 { top * 1.15 } else { 1.0 };
+            let top = if top > 0.0 { top * 1.3 } else { 1.0 };
             let mut chart = ChartBuilder::on(area)
                 .caption(names[k], font(20))
                 .margin(10)
@@ -1079,30 +1081,32 @@ impl Figure for BarFigure {
                 for (a, v) in s.values[k].iter().enumerate() {
                     let x0 = a as f64 - 0.4 + j as f64 * width;
                     let x1 = x0 + width * 0.92;
+                    // Values are written upwards above their bar: adjacent small bars would
+                    // overprint horizontal labels.
+                    let label_style = font(14).transform(FontTransform::Rotate270).pos(
+                        plotters::style::text_anchor::Pos::new(
+                            plotters::style::text_anchor::HPos::Left,
+                            plotters::style::text_anchor::VPos::Center,
+                        ),
+                    );
+                    let xc = 0.5 * (x0 + x1);
                     match v {
                         Some(v) if v.is_finite() => {
                             chart.draw_series(std::iter::once(Rectangle::new(
                                 [(x0, 0.0), (x1, v.min(top))],
                                 s.color.filled(),
                             )))?;
-                            chart.draw_series(std::iter::once(Text::new(
-                                number(*v),
-                                (x0, (v * 1.01).min(top)),
-                                font(13).pos(plotters::style::text_anchor::Pos::new(
-                                    plotters::style::text_anchor::HPos::Left,
-                                    plotters::style::text_anchor::VPos::Bottom,
-                                )),
-                            )))?;
+                            let mark = if s.diverged { "*" } else { "" };
+                            let (px, py) = chart.plotting_area().map_coordinate(&(xc, v.min(top)));
+                            root.draw(&Text::new(
+                                format!("{}{mark}", number(*v)),
+                                (px, py - 4),
+                                label_style,
+                            ))?;
                         }
                         _ => {
-                            chart.draw_series(std::iter::once(Text::new(
-                                "n/a",
-                                (x0, 0.0),
-                                font(13).pos(plotters::style::text_anchor::Pos::new(
-                                    plotters::style::text_anchor::HPos::Left,
-                                    plotters::style::text_anchor::VPos::Bottom,
-                                )),
-                            )))?;
+                            let (px, py) = chart.plotting_area().map_coordinate(&(xc, 0.0));
+                            root.draw(&Text::new("n/a", (px, py - 4), label_style))?;
                         }
                     }
                 }
@@ -1706,9 +1710,19 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
                 dash: Dash::Solid,
                 run: None,
             });
-            series.push(BarSeries { color, values });
+            series.push(BarSeries {
+                color,
+                diverged: c.diverged,
+                values,
+            });
         }
         let mut footer = Vec::new();
+        if s.controllers.values().any(|c| c.diverged) {
+            footer.push(
+                "* diverged: the run was stopped, its integrals cover only the time until then."
+                    .to_string(),
+            );
+        }
         if scenario == Some(2) {
             let mut values = [[None; 3]; 3];
             for (k, row) in PAPER_TABLE6.iter().enumerate() {
@@ -1718,6 +1732,7 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
             }
             series.push(BarSeries {
                 color: PAPER_COLOR,
+                diverged: false,
                 values,
             });
             legend.push(LegendItem {
