@@ -2109,6 +2109,45 @@ mod tests {
     }
 
     #[test]
+    fn known_columns_are_the_writers_header() {
+        let written: Vec<&str> = crate::output::TIMESERIES_HEADER.to_vec();
+        for c in KNOWN_COLUMNS {
+            assert!(written.contains(&c), "{c} is not written by output.rs");
+        }
+        for c in &written {
+            assert!(*c == "status" || KNOWN_COLUMNS.contains(c), "{c} is not read");
+        }
+        assert_eq!(
+            crate::output::EVENTS_HEADER,
+            ["t", "kind", "target", "magnitude", "description"]
+        );
+    }
+
+    #[test]
+    fn draws_a_real_short_compare_run() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/scenario2.toml");
+        let mut sc = crate::scenario::Scenario::load(&path).unwrap();
+        sc.duration_s = 1.5;
+        let dir = temp_dir("real");
+        let variants = [
+            mmuav_core::controller::Variant::Csmc,
+            mmuav_core::controller::Variant::Pt2fasmc,
+        ];
+        crate::runner::compare(
+            &sc,
+            &variants,
+            Some(&dir),
+            crate::runner::RunOptions { progress: false },
+        )
+        .unwrap();
+        let files = draw_all(&dir).unwrap();
+        assert_eq!(files.len(), 22, "{files:?}");
+        assert!(files.iter().any(|f| f.ends_with("plots/fig16_position_yaw.png")));
+        assert_images(&files);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
     fn scenario_names_map_to_paper_figures() {
         assert_eq!(scenario_number("scenarios/scenario2.toml"), Some(2));
         assert_eq!(scenario_number("Scenario 1"), Some(1));
