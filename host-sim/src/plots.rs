@@ -2115,7 +2115,10 @@ mod tests {
             assert!(written.contains(&c), "{c} is not written by output.rs");
         }
         for c in &written {
-            assert!(*c == "status" || KNOWN_COLUMNS.contains(c), "{c} is not read");
+            assert!(
+                *c == "status" || KNOWN_COLUMNS.contains(c),
+                "{c} is not read"
+            );
         }
         assert_eq!(
             crate::output::EVENTS_HEADER,
@@ -2142,7 +2145,9 @@ mod tests {
         .unwrap();
         let files = draw_all(&dir).unwrap();
         assert_eq!(files.len(), 22, "{files:?}");
-        assert!(files.iter().any(|f| f.ends_with("plots/fig16_position_yaw.png")));
+        assert!(files
+            .iter()
+            .any(|f| f.ends_with("plots/fig16_position_yaw.png")));
         assert_images(&files);
         let _ = std::fs::remove_dir_all(&dir);
     }
