@@ -6,18 +6,35 @@
 # of the calls themselves).
 # Prints one JSON line per item (x86-64 instructions, callgrind "Ir"):
 #   {"item":..,"host_instructions":{"min":..,"median":..,"max":..,"mean":..},"calls":..}
-#   bash benches/mcu/host-callgrind.sh [ITEM...]
+# Without --per-call (default, ~20x faster) callgrind collects only inside `mcu_measured`
+# (--toggle-collect) and the line carries the mean per call only:
+#   {"item":..,"host_instructions":{"mean":..},"calls":..}
+#   bash benches/mcu/host-callgrind.sh [--per-call] [ITEM...]
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 command -v valgrind >/dev/null || { echo "valgrind not found (Debian package valgrind)" >&2; exit 2; }
 cargo build --release --example mcu_items -q
 bin=target/release/examples/mcu_items
+per_call=0
+if [ "${1:-}" = "--per-call" ]; then per_call=1; shift; fi
 items=("$@")
 [ ${#items[@]} -gt 0 ] || mapfile -t items < <("$bin" --list)
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 for item in "${items[@]}"; do
     rm -rf "$tmp/cg" && mkdir "$tmp/cg"
+    if [ "$per_call" = 0 ]; then
+        calls=$(valgrind --tool=callgrind --callgrind-out-file="$tmp/cg/out" \
+            --toggle-collect='*mcu_measured*' "$bin" --item "$item" 2>/dev/null |
+            sed -n 's/.*"calls":\([0-9]*\).*/\1/p')
+        total=$(sed -n 's/^totals: *\([0-9]*\).*/\1/p' "$tmp/cg/out")
+        if [ -n "$calls" ] && [ "$calls" != 0 ] && [ -n "$total" ]; then
+            echo "{\"item\": \"$item\", \"host_instructions\": {\"mean\": $((total / calls))}, \"calls\": $calls}"
+        else
+            echo "{\"item\": \"$item\", \"calls\": 0}"
+        fi
+        continue
+    fi
     valgrind --tool=callgrind --callgrind-out-file="$tmp/cg/out" \
         --dump-before='*mcu_measured*' --dump-before='*mcu_mark*' \
         "$bin" --item "$item" >"$tmp/stdout" 2>"$tmp/stderr" || {
