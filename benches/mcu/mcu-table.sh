@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Prints the MCU table: builds the firmware, runs it under QEMU (mps2-an386, Cortex-M4F,
 # -icount shift=0) and formats its JSON lines as a Markdown table. With --host, adds the host's
-# x86-64 instruction counts per call (valgrind --tool=callgrind, benches/mcu/host-callgrind.sh).
+# x86-64 instruction counts per call (valgrind --tool=callgrind, benches/mcu/host-callgrind.sh,
+# mean per call; Debian package valgrind).
 #   bash benches/mcu/mcu-table.sh [--host]
 set -euo pipefail
 cd "$(dirname "$0")"
@@ -44,7 +45,7 @@ for d in mcu:
 print()
 hdr = "| item | min | median | max | calls | 168 MHz @ 1 kHz budget (median / max) | notes |"
 if host:
-    hdr = hdr[:-1] + " host x86-64 instructions min / median / max (callgrind) |"
+    hdr = hdr[:-1] + " host x86-64 instructions per call (callgrind) |"
 print(hdr)
 print("|" + "---|" * (hdr.count("|") - 1))
 for d in mcu:
@@ -57,7 +58,12 @@ for d in mcu:
     if host:
         h = host.get(d["item"], {})
         x = h.get("host_instructions")
-        row += (" %d / %d / %d |" % (x["min"], x["median"], x["max"])) if x else " |"
+        if x and "median" in x:
+            row += " %d / %d / %d (min / median / max) |" % (x["min"], x["median"], x["max"])
+        elif x:
+            row += " %d (mean) |" % x["mean"]
+        else:
+            row += " |"
     print(row)
 PY
 echo
