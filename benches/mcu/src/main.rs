@@ -218,18 +218,32 @@ fn equality(eq: &[Equality; trajectory::VARIANTS]) -> bool {
         let pass = e.failed == 0 && e.compared > 0;
         ok &= pass;
         out::print(format_args!(
-            "{{\"item\":\"host_equality\",\"variant\":\"{}\",\"compared\":{},\"bit_identical\":{},\"failed\":{},\"max_abs_diff\":{},\"max_rel_diff\":{},\"tolerance\":\"|target-host| <= {} * max(1,|host|), status bits exact\",\"pass\":{}}}\n",
+            "{{\"item\":\"host_equality\",\"variant\":\"{}\",\"compared\":{},\"bit_identical\":{},\"failed\":{},\"max_abs_diff\":{},\"max_rel_diff\":{},\"first_failed_step\":{},\"tolerance\":\"|target-host| <= {} * max(1,|host|), status bits exact\",\"pass\":{}}}\n",
             v.name(),
             e.compared,
             e.compared - e.differing,
             e.failed,
             Sci(e.max_abs_diff),
             Sci(e.max_rel_diff),
+            FirstFailed(e.first_failed_step),
             Sci(workload::REL_TOL),
             pass
         ));
     }
     ok
+}
+
+/// A step index, or `null` for none (`u32::MAX`).
+struct FirstFailed(u32);
+
+impl core::fmt::Display for FirstFailed {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        if self.0 == u32::MAX {
+            f.write_str("null")
+        } else {
+            write!(f, "{}", self.0)
+        }
+    }
 }
 
 /// Bytes of the core's types as this firmware holds them.
