@@ -14,7 +14,7 @@ pub struct RunArgs {
     /// Scenario file (TOML), e.g. scenarios/scenario2.toml.
     pub scenario: PathBuf,
     /// Controller: csmc, adaptive-t2, pt2fasmc or pt2fasmc-type1.
-    #[arg(long, short)]
+    #[arg(long, short, value_parser = parse_variant)]
     pub controller: Variant,
     /// Output directory (DIR/<controller>/timeseries.csv, events.csv, DIR/summary.json).
     #[arg(long, short)]
@@ -36,7 +36,21 @@ pub struct CompareArgs {
 
 /// Arguments of `mmuav-sim plot`.
 #[derive(Debug, clap::Args)]
-pub struct PlotArgs {}
+pub struct PlotArgs {
+    /// Run directory of `run` or `compare` (holding `<controller>/timeseries.csv`); the figures
+    /// are written to `DIR/plots/`.
+    pub dir: std::path::PathBuf,
+}
+
+fn parse_variant(s: &str) -> Result<Variant, String> {
+    Variant::ALL
+        .into_iter()
+        .find(|v| v.name() == s)
+        .ok_or_else(|| {
+            let names: Vec<&str> = Variant::ALL.iter().map(|v| v.name()).collect();
+            format!("unknown controller `{s}` (one of {})", names.join(", "))
+        })
+}
 
 fn mkdir(p: &Path) -> Result<(), String> {
     std::fs::create_dir_all(p).map_err(|e| format!("cannot create {}: {e}", p.display()))
@@ -45,8 +59,13 @@ fn mkdir(p: &Path) -> Result<(), String> {
 pub fn run(a: RunArgs) -> Result<(), String> {
     let sc = Scenario::load(&a.scenario).map_err(|e| e.to_string())?;
     mkdir(&a.out)?;
-    let s = runner::run_controller(&sc, a.controller, Some(&a.out), RunOptions { progress: true })
-        .map_err(|e| e.to_string())?;
+    let s = runner::run_controller(
+        &sc,
+        a.controller,
+        Some(&a.out),
+        RunOptions { progress: true },
+    )
+    .map_err(|e| e.to_string())?;
     // Merge into an existing summary of the same scenario, so single runs add up.
     let path = a.out.join("summary.json");
     let mut summary = match output::read_summary(&path) {
@@ -83,8 +102,13 @@ fn print_run(name: &str, s: &ControllerSummary) {
 pub fn compare(a: CompareArgs) -> Result<(), String> {
     let sc = Scenario::load(&a.scenario).map_err(|e| e.to_string())?;
     mkdir(&a.out)?;
-    let summary = runner::compare(&sc, &Variant::ALL, Some(&a.out), RunOptions { progress: true })
-        .map_err(|e| e.to_string())?;
+    let summary = runner::compare(
+        &sc,
+        &Variant::ALL,
+        Some(&a.out),
+        RunOptions { progress: true },
+    )
+    .map_err(|e| e.to_string())?;
     print!("{}", tables(&summary, sc.dt()));
     if !a.no_plots {
         draw_plots(&a.out)?;
@@ -93,39 +117,96 @@ pub fn compare(a: CompareArgs) -> Result<(), String> {
     Ok(())
 }
 
-fn draw_plots(_dir: &Path) -> Result<(), String> {
+fn draw_plots(dir: &Path) -> Result<(), String> {
+    let files = mmuav_sim::plots::draw_all(dir).map_err(|e| format!("plots: {e}"))?;
+    println!(
+        "drew {} plot files in {}",
+        files.len(),
+        dir.join("plots").display()
+    );
     Ok(())
 }
 
 /// Table 6 of the paper (faulty operation): ISE, IAE, ITAE on x, y, z.
 const PAPER_TABLE6: [(&str, [[f64; 3]; 3]); 4] = [
-    ("[45]", [[1.37, 1.26, 1.08], [4.63, 3.8, 0.708], [29.36, 22.7, 9.38]]),
-    ("[46]", [[1.25, 1.14, 0.95], [3.85, 2.25, 0.910], [25.12, 18.5, 8.15]]),
-    ("[55]", [[1.13, 1.05, 0.86], [3.23, 2.05, 0.805], [21.32, 11.05, 6.43]]),
-    ("proposed", [[0.12, 0.11, 0.012], [1.34, 1.02, 0.12], [10.24, 7.21, 1.32]]),
+    (
+        "[45]",
+        [[1.37, 1.26, 1.08], [4.63, 3.8, 0.708], [29.36, 22.7, 9.38]],
+    ),
+    (
+        "[46]",
+        [[1.25, 1.14, 0.95], [3.85, 2.25, 0.910], [25.12, 18.5, 8.15]],
+    ),
+    (
+        "[55]",
+        [
+            [1.13, 1.05, 0.86],
+            [3.23, 2.05, 0.805],
+            [21.32, 11.05, 6.43],
+        ],
+    ),
+    (
+        "proposed",
+        [[0.12, 0.11, 0.012], [1.34, 1.02, 0.12], [10.24, 7.21, 1.32]],
+    ),
 ];
 
 /// Table 5 of the paper: J1, J2 with p = 4500.
 const PAPER_TABLE5: [(&str, f64, f64); 2] = [("CSMC", 6.13e4, 5.73e4), ("PT2ASMC", 1.03e4, 2.28e4)];
 
+/// The controllers of a summary in `Variant::ALL` order, then any others.
+fn ordered(s: &Summary) -> Vec<(&str, &ControllerSummary)> {
+    let mut v: Vec<(&str, &ControllerSummary)> = Variant::ALL
+        .iter()
+        .filter_map(|x| s.controllers.get_key_value(x.name()))
+        .map(|(k, c)| (k.as_str(), c))
+        .collect();
+    for (k, c) in &s.controllers {
+        if !v.iter().any(|(n, _)| n == k) {
+            v.push((k.as_str(), c));
+        }
+    }
+    v
+}
+
+/// A number in 10 columns: fixed point down to 1e-3, scientific below.
+fn num(v: f64) -> String {
+    if v != 0.0 && v.abs() < 1e-3 {
+        format!("{v:>10.2e}")
+    } else {
+        format!("{v:>10.4}")
+    }
+}
+
 /// The printed comparison in the layout of Tables 5 and 6, the paper's numbers beside ours.
 pub fn tables(s: &Summary, dt: f64) -> String {
     use std::fmt::Write;
     let mut o = String::new();
+    let ctrls = ordered(s);
     let _ = writeln!(o, "\nScenario {} ({} s)\n", s.scenario, s.duration_s);
     let _ = writeln!(o, "Table 5: chattering energy, p = 4500 samples");
     let _ = writeln!(o, "{:<24} {:>12} {:>12}", "Controller", "J1", "J2");
     for (name, j1, j2) in PAPER_TABLE5 {
-        let _ = writeln!(o, "{:<24} {:>12.3e} {:>12.3e}", format!("paper {name}"), j1, j2);
+        let _ = writeln!(
+            o,
+            "{:<24} {:>12.3e} {:>12.3e}",
+            format!("paper {name}"),
+            j1,
+            j2
+        );
     }
-    for (name, c) in &s.controllers {
+    for &(name, c) in &ctrls {
         let _ = writeln!(
             o,
             "{:<24} {:>12.3e} {:>12.3e}{}",
             format!("ours {name}"),
             c.j1,
             c.j2,
-            if c.diverged { "  (diverged)" } else { "" }
+            if c.diverged {
+                "  (diverged: sums up to the stop)"
+            } else {
+                ""
+            }
         );
     }
     if let (Some(c), Some(p)) = (s.controllers.get("csmc"), s.controllers.get("pt2fasmc")) {
@@ -139,7 +220,10 @@ pub fn tables(s: &Summary, dt: f64) -> String {
             5.73 / 2.28
         );
     }
-    let _ = writeln!(o, "\nTable 6: performance criteria in faulty operation");
+    let _ = writeln!(
+        o,
+        "\nTable 6 layout: ISE, IAE, ITAE of x, y, z (paper rows: its faulty-operation run)"
+    );
     let _ = writeln!(
         o,
         "{:<6} {:<24} {:>10} {:>10} {:>10}",
@@ -158,22 +242,22 @@ pub fn tables(s: &Summary, dt: f64) -> String {
                 v[2]
             );
         }
-        for (name, c) in &s.controllers {
+        for &(name, c) in &ctrls {
             let p = [c.ise, c.iae, c.itae][ci];
             let _ = writeln!(
                 o,
-                "{:<6} {:<24} {:>10.4} {:>10.4} {:>10.4}{}",
+                "{:<6} {:<24} {} {} {}{}",
                 crit,
                 format!("ours {name}"),
-                p.x,
-                p.y,
-                p.z,
+                num(p.x),
+                num(p.y),
+                num(p.z),
                 if c.diverged { "  (diverged)" } else { "" }
             );
         }
     }
     let _ = writeln!(o, "\nWall time (real-time factor = simulated s / wall s)");
-    for (name, c) in &s.controllers {
+    for &(name, c) in &ctrls {
         let sim_s = c.steps as f64 * dt;
         let _ = writeln!(
             o,
@@ -185,6 +269,11 @@ pub fn tables(s: &Summary, dt: f64) -> String {
     o
 }
 
-pub fn plot(_a: PlotArgs) -> Result<(), String> {
-    Err("plot is not built yet".into())
+/// `mmuav-sim plot DIR`: redraws the paper's figures from the files of an earlier run.
+pub fn plot(a: PlotArgs) -> Result<(), String> {
+    let files = mmuav_sim::plots::draw_all(&a.dir).map_err(|e| e.to_string())?;
+    for f in &files {
+        println!("{}", f.display());
+    }
+    Ok(())
 }
