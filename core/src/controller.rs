@@ -557,7 +557,7 @@ impl Controller {
         }
         if fuzzy {
             for i in 0..6 {
-                let bl = g.boundary[i];
+                let bl = g.dead_zone * g.boundary[i];
                 self.fuzzy.adapt_channel(
                     i,
                     &g,
@@ -569,8 +569,8 @@ impl Controller {
             }
             if let Some(e) = &arm_est {
                 let sd = [
-                    boundary_distance(s7[0].s, g.boundary_arm[0]),
-                    boundary_distance(s7[1].s, g.boundary_arm[1]),
+                    boundary_distance(s7[0].s, g.dead_zone * g.boundary_arm[0]),
+                    boundary_distance(s7[1].s, g.dead_zone * g.boundary_arm[1]),
                 ];
                 self.fuzzy.adapt_arm(&g, dt, e, sd, tau);
             }

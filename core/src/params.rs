@@ -134,6 +134,14 @@ pub struct Gains {
     /// gives 0.094 (`mmuav-sim run` on scenario2.toml with faults, mass change and
     /// disturbance removed).
     pub boundary_arm: [f32; 2],
+    /// **Ours**: width of the adaptation dead zone as a fraction of the boundary layer: the
+    /// adaptive laws stop inside `|s| < dead_zone * phi`. With 1 the laws stop exactly at the
+    /// edge of the `sat` layer, where `s` then settles, and with Table 4's slow
+    /// `lambda_13 = 0.1` that edge is a joint error of `phi/lambda` (2 rad for `phi = 0.2`):
+    /// AdaptiveT2 lost the arm in Scenario 2 (q2 ISE 35.7). 0.1 keeps the rule of contribution
+    /// (2) (no adaptation on the residual inside a layer) with a layer small enough to track
+    /// (AdaptiveT2 q2 ISE 0.16 on scenario2.toml; 0.25 gives 1.67).
+    pub dead_zone: f32,
     /// **Ours**: `sign(s)` or `sat(s/phi)` in the switching terms (all variants alike).
     /// Default `Saturation`: `sign` at a 100 Hz sampling turns `k` into a limit cycle of the
     /// size of `k*dt` and makes chattering a property of the sampling instead of the law.
@@ -143,6 +151,9 @@ pub struct Gains {
     pub tilt_max: f32,
     /// **Ours**: natural frequency of the second-order command filter that turns `phi_d`,
     /// `theta_d` of (22) into smooth references with first and second derivatives, rad/s.
+    /// 40 rad/s: the lag of a slower filter sits inside the x/y loops; at 15 rad/s AdaptiveT2
+    /// oscillated in x on scenario2.toml (x ISE 0.72), at 40 it does not (0.14). Capped at
+    /// `0.5/dt` (20 rad/s at 100 Hz).
     pub filter_omega: f32,
     /// **Ours**: damping ratio of that command filter (1 = critically damped, no overshoot).
     pub filter_zeta: f32,
@@ -183,9 +194,10 @@ impl Default for Gains {
             kappa_arm: [120.0, 120.0],
             boundary: [0.05; 6],
             boundary_arm: [0.2, 0.2],
+            dead_zone: 0.1,
             switching: Switching::Saturation,
             tilt_max: 0.35,
-            filter_omega: 15.0,
+            filter_omega: 40.0,
             filter_zeta: 1.0,
             rho_min: 0.2,
             rho_max: 2.0,
@@ -362,6 +374,7 @@ param_table! {
     "SMC_BL_Y", 1e-4, 10.0, "boundary layer phi (y), m/s (ours)", |c| c.gains.boundary[5];
     "SMC_BL_Q1", 1e-4, 10.0, "boundary layer phi (q1), rad/s (ours)", |c| c.gains.boundary_arm[0];
     "SMC_BL_Q2", 1e-4, 10.0, "boundary layer phi (q2), rad/s (ours)", |c| c.gains.boundary_arm[1];
+    "ADA_DEAD_ZONE", 0.0, 1.0, "adaptation dead zone, fraction of phi (ours)", |c| c.gains.dead_zone;
     "ADA_A1_PHI", 0.0, 1e4, "adaptation a_11 of theta_1 (Table 4)", |c| c.gains.a1[0];
     "ADA_A1_THE", 0.0, 1e4, "adaptation a_12 of theta_2 (Table 4)", |c| c.gains.a1[1];
     "ADA_A1_PSI", 0.0, 1e4, "adaptation a_13 of theta_3 (Table 4)", |c| c.gains.a1[2];
