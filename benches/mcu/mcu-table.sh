@@ -1,13 +1,15 @@
 #!/usr/bin/env bash
 # Prints the MCU table: builds the firmware, runs it under QEMU (mps2-an386, Cortex-M4F,
 # -icount shift=0) and formats its JSON lines as a Markdown table. With --host, adds the host's
-# x86-64 instruction counts per call (valgrind --tool=callgrind, benches/mcu/host-callgrind.sh).
+# x86-64 instruction counts per call (valgrind --tool=callgrind, benches/mcu/host-callgrind.sh,
+# mean per call; Debian package valgrind).
 #   bash benches/mcu/mcu-table.sh [--host]
 set -euo pipefail
 cd "$(dirname "$0")"
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
 status=0
+cargo build --release --bins -q
 cargo run --release -q >"$out/mcu.jsonl" 2>"$out/mcu.stderr" || status=$?
 if [ "${1:-}" = "--host" ]; then
     bash host-callgrind.sh >"$out/host.jsonl"
@@ -43,7 +45,7 @@ for d in mcu:
 print()
 hdr = "| item | min | median | max | calls | 168 MHz @ 1 kHz budget (median / max) | notes |"
 if host:
-    hdr = hdr[:-1] + " host x86-64 instructions min / median / max (callgrind) |"
+    hdr = hdr[:-1] + " host x86-64 instructions per call (callgrind) |"
 print(hdr)
 print("|" + "---|" * (hdr.count("|") - 1))
 for d in mcu:
@@ -56,9 +58,17 @@ for d in mcu:
     if host:
         h = host.get(d["item"], {})
         x = h.get("host_instructions")
-        row += (" %d / %d / %d |" % (x["min"], x["median"], x["max"])) if x else " |"
+        if x and "median" in x:
+            row += " %d / %d / %d (min / median / max) |" % (x["min"], x["median"], x["max"])
+        elif x:
+            row += " %d (mean) |" % x["mean"]
+        else:
+            row += " |"
     print(row)
 PY
+echo
+echo "Sizes and panic-path check (run.sh, llvm-size / llvm-nm / llvm-objdump):"
+sed -n '/^== section sizes/,$p' "$out/mcu.stderr" | grep -v -E '^ *Running|^ *Finished|^\{' || true
 if [ "$status" != 0 ]; then
     echo "firmware run failed (exit $status); its stderr:" >&2
     cat "$out/mcu.stderr" >&2

@@ -612,6 +612,8 @@ struct LegendItem {
     label: String,
     color: RGBColor,
     dash: Dash,
+    /// The run it names (`None`: a reference or other non-run item).
+    run: Option<usize>,
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -620,6 +622,8 @@ struct LegendItem {
 
 #[derive(Debug, Clone)]
 struct Curve {
+    /// The run whose measured column this is (`None` for a reference).
+    run: Option<usize>,
     color: RGBColor,
     dash: Dash,
     points: Vec<(f64, f64)>,
@@ -673,6 +677,8 @@ struct PathFigure {
 #[derive(Debug, Clone)]
 struct BarSeries {
     color: RGBColor,
+    /// The run was stopped as diverged (its integrals cover a shorter time).
+    diverged: bool,
     /// `values[criterion][axis]`.
     values: [[Option<f64>; 3]; 3],
 }
@@ -852,10 +858,11 @@ fn draw_polyline<DB: DrawingBackend>(
             pts.push(*p);
         }
     }
-    let (offsets, width): (&[(i32, i32)], u32) = if bitmap {
-        (&[(0, 0), (1, 0), (0, 1), (1, 1)], 1)
-    } else {
-        (&[(0, 0)], 2)
+    let (offsets, width): (&[(i32, i32)], u32) = match (bitmap, dash) {
+        (true, Dash::Solid) => (&[(0, 0), (1, 0), (0, 1), (1, 1)], 1),
+        (true, Dash::Dashed) => (&[(0, 0), (0, 1)], 1),
+        (false, Dash::Solid) => (&[(0, 0)], 2),
+        (false, Dash::Dashed) => (&[(0, 0)], 1),
     };
     for (dx, dy) in offsets {
         let shifted: Vec<(i32, i32)> = pts.iter().map(|p| (p.0 + dx, p.1 + dy)).collect();
@@ -920,6 +927,8 @@ impl Figure for TimeFigure {
                     draw_polyline(root, &px, c.color, c.dash, bitmap)?;
                 }
             }
+            // Event lines, numbered at the top; close numbers are stacked, not overprinted.
+            let mut last: Option<(i32, i32)> = None;
             for (n, m) in self.markers.iter().enumerate() {
                 chart.draw_series(DashedLineSeries::new(
                     vec![(m.t, y0), (m.t, y1)],
@@ -927,11 +936,17 @@ impl Figure for TimeFigure {
                     4,
                     m.color.stroke_width(1),
                 ))?;
-                chart.draw_series(std::iter::once(Text::new(
+                let (x, top) = chart.plotting_area().map_coordinate(&(m.t, y1));
+                let level = match last {
+                    Some((lx, l)) if x - lx < 16 => (l + 1) % 4,
+                    _ => 0,
+                };
+                last = Some((x, level));
+                root.draw(&Text::new(
                     format!("{}", n + 1),
-                    (m.t, y1),
+                    (x + 3, top + 1 + 15 * level),
                     font(14).color(&m.color),
-                )))?;
+                ))?;
             }
         }
         Ok(())
@@ -970,7 +985,7 @@ impl Figure for PathFigure {
             .label_style(font(15))
             .light_grid_style(GRID_COLOR)
             .bold_grid_style(GRID_COLOR.mix(0.9))
-            .max_light_lines(4)
+            .max_light_lines(2)
             .x_formatter(&|v| tick_label(*v, xr.1 - xr.0))
             .y_formatter(&|v| tick_label(*v, zr.1 - zr.0))
             .z_formatter(&|v| tick_label(*v, yr.1 - yr.0))
@@ -982,7 +997,7 @@ impl Figure for PathFigure {
         let labels = [
             ("x (m)", (0.5 * (xr.0 + xr.1), zr.0, yr.1 + 0.22 * ys)),
             ("y (m)", (xr.1 + 0.22 * xs, zr.0, 0.5 * (yr.0 + yr.1))),
-            ("z (m)", (xr.0, zr.1, yr.1)),
+            ("z (m)", (xr.0, zr.1 + 0.07 * (zr.1 - zr.0), yr.1)),
         ];
         for (text, at) in labels {
             chart.draw_series(std::iter::once(Text::new(text, at, lab.clone())))?;
@@ -1034,7 +1049,7 @@ impl Figure for BarFigure {
                 .flat_map(|s| s.values[k].iter().flatten().copied())
                 .filter(|v| v.is_finite())
                 .fold(0.0f64, f64::max);
-            let top = if top > 0.0 { top * 1.15 } else { 1.0 };
+            let top = if top > 0.0 { top * 1.3 } else { 1.0 };
             let mut chart = ChartBuilder::on(area)
                 .caption(names[k], font(20))
                 .margin(10)
@@ -1066,30 +1081,32 @@ impl Figure for BarFigure {
                 for (a, v) in s.values[k].iter().enumerate() {
                     let x0 = a as f64 - 0.4 + j as f64 * width;
                     let x1 = x0 + width * 0.92;
+                    // Values are written upwards above their bar: adjacent small bars would
+                    // overprint horizontal labels.
+                    let label_style = font(14).transform(FontTransform::Rotate270).pos(
+                        plotters::style::text_anchor::Pos::new(
+                            plotters::style::text_anchor::HPos::Left,
+                            plotters::style::text_anchor::VPos::Center,
+                        ),
+                    );
+                    let xc = 0.5 * (x0 + x1);
                     match v {
                         Some(v) if v.is_finite() => {
                             chart.draw_series(std::iter::once(Rectangle::new(
                                 [(x0, 0.0), (x1, v.min(top))],
                                 s.color.filled(),
                             )))?;
-                            chart.draw_series(std::iter::once(Text::new(
-                                number(*v),
-                                (x0, (v * 1.01).min(top)),
-                                font(13).pos(plotters::style::text_anchor::Pos::new(
-                                    plotters::style::text_anchor::HPos::Left,
-                                    plotters::style::text_anchor::VPos::Bottom,
-                                )),
-                            )))?;
+                            let mark = if s.diverged { "*" } else { "" };
+                            let (px, py) = chart.plotting_area().map_coordinate(&(xc, v.min(top)));
+                            root.draw(&Text::new(
+                                format!("{}{mark}", number(*v)),
+                                (px, py - 4),
+                                label_style,
+                            ))?;
                         }
                         _ => {
-                            chart.draw_series(std::iter::once(Text::new(
-                                "n/a",
-                                (x0, 0.0),
-                                font(13).pos(plotters::style::text_anchor::Pos::new(
-                                    plotters::style::text_anchor::HPos::Left,
-                                    plotters::style::text_anchor::VPos::Bottom,
-                                )),
-                            )))?;
+                            let (px, py) = chart.plotting_area().map_coordinate(&(xc, 0.0));
+                            root.draw(&Text::new("n/a", (px, py - 4), label_style))?;
                         }
                     }
                 }
@@ -1188,6 +1205,7 @@ fn panel_curves(ctx: &Context, col: &str, reference: Option<&str>, skip_zero: bo
                 continue;
             }
             curves.push(Curve {
+                run: Some(i),
                 color: ctx.color(i),
                 dash: Dash::Solid,
                 points: decimate(r.t(), y, MAX_DRAWN_POINTS),
@@ -1200,6 +1218,7 @@ fn panel_curves(ctx: &Context, col: &str, reference: Option<&str>, skip_zero: bo
             if let Some(r) = longest(ctx.runs, rc) {
                 if let Some(y) = r.column(rc) {
                     curves.push(Curve {
+                        run: None,
                         color: REF_COLOR,
                         dash: Dash::Dashed,
                         points: decimate(r.t(), y, MAX_DRAWN_POINTS),
@@ -1211,6 +1230,7 @@ fn panel_curves(ctx: &Context, col: &str, reference: Option<&str>, skip_zero: bo
                 let r = &ctx.runs[i];
                 if let Some(y) = r.column(rc) {
                     curves.push(Curve {
+                        run: None,
                         color: ctx.color(i),
                         dash: Dash::Dashed,
                         points: decimate(r.t(), y, MAX_DRAWN_POINTS),
@@ -1249,17 +1269,51 @@ fn time_figure(
     let dashed = panels
         .iter()
         .any(|p| p.curves.iter().any(|c| c.dash == Dash::Dashed));
-    if !dashed {
-        header.legend.retain(|l| l.dash != Dash::Dashed);
+    let drawn = |i: usize| {
+        panels
+            .iter()
+            .any(|p| p.curves.iter().any(|c| c.run == Some(i)))
+    };
+    header.legend.retain(|l| match l.run {
+        Some(i) => drawn(i),
+        None => dashed,
+    });
+    let per_run: Vec<&str> = specs
+        .iter()
+        .filter_map(|(_, _, _, r)| *r)
+        .filter(|r| !same_in_all(ctx.runs, r))
+        .collect();
+    if !per_run.is_empty() {
+        header.footer.insert(
+            0,
+            format!(
+                "Dashed in a controller's colour: that controller's own {} (they differ between \
+                 runs).",
+                per_run
+                    .iter()
+                    .map(|r| display_name(r))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        );
     }
+    let footer_lines = header.footer.len() as u32;
     Some(TimeFigure {
         header,
         panels,
         cols,
         t_range: ctx.t_range,
         markers: ctx.markers.clone(),
-        size: (1700, 260 + 340 * rows + 20 * ctx.footer.len() as u32),
+        size: (1700, 260 + 340 * rows + 20 * footer_lines),
     })
+}
+
+/// A column name as printed (`phi_d` -> `φ_d`).
+fn display_name(col: &str) -> String {
+    col.replace("theta", "θ")
+        .replace("phi", "φ")
+        .replace("psi", "ψ")
+        .replace("tau", "τ")
 }
 
 fn event_label(e: &Event) -> String {
@@ -1383,6 +1437,7 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
             },
             color: controller_color(&r.controller, i),
             dash: Dash::Solid,
+            run: Some(i),
         })
         .collect();
     let t0 = runs
@@ -1409,6 +1464,7 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
             label: "reference".into(),
             color: REF_COLOR,
             dash: Dash::Dashed,
+            run: None,
         }]
     };
     let truth = || {
@@ -1416,6 +1472,7 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
             label: "true disturbance (103)".into(),
             color: REF_COLOR,
             dash: Dash::Dashed,
+            run: None,
         }]
     };
     let mut written = Vec::new();
@@ -1501,7 +1558,7 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
         (
             5,
             "disturbances_1_4",
-            "Disturbance estimates of α1..α4 (solid) and true values (dashed)",
+            "Disturbance estimates of α1..α4 against the true disturbances",
             vec![
                 ("α1 (roll channel)", "α1 (rad/s²)", "dhat_1", Some("d_1")),
                 ("α2 (pitch channel)", "α2 (rad/s²)", "dhat_2", Some("d_2")),
@@ -1514,7 +1571,7 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
         (
             6,
             "disturbances_5_7",
-            "Disturbance estimates of α5, α6, α71, α72 (solid) and true values (dashed)",
+            "Disturbance estimates of α5, α6, α71, α72 against the true disturbances",
             vec![
                 ("α5 (x channel)", "α5 (m/s²)", "dhat_5", Some("d_5")),
                 ("α6 (y channel)", "α6 (m/s²)", "dhat_6", Some("d_6")),
@@ -1651,10 +1708,21 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
                 },
                 color,
                 dash: Dash::Solid,
+                run: None,
             });
-            series.push(BarSeries { color, values });
+            series.push(BarSeries {
+                color,
+                diverged: c.diverged,
+                values,
+            });
         }
         let mut footer = Vec::new();
+        if s.controllers.values().any(|c| c.diverged) {
+            footer.push(
+                "* diverged: the run was stopped, its integrals cover only the time until then."
+                    .to_string(),
+            );
+        }
         if scenario == Some(2) {
             let mut values = [[None; 3]; 3];
             for (k, row) in PAPER_TABLE6.iter().enumerate() {
@@ -1664,12 +1732,14 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
             }
             series.push(BarSeries {
                 color: PAPER_COLOR,
+                diverged: false,
                 values,
             });
             legend.push(LegendItem {
                 label: "paper, Table 6 (proposed method)".into(),
                 color: PAPER_COLOR,
                 dash: Dash::Solid,
+                run: None,
             });
             footer.push(
                 "The paper's values depend on its initial state and sampling, which it does not \
@@ -2036,6 +2106,50 @@ mod tests {
         let d = decimate(&[0.0, 1.0, 2.0], &[1.0, f64::NAN, 3.0], 10);
         assert_eq!(d.len(), 3);
         assert_eq!(segments(&d, |p| p.1.is_finite()).len(), 2);
+    }
+
+    #[test]
+    fn known_columns_are_the_writers_header() {
+        let written: Vec<&str> = crate::output::TIMESERIES_HEADER.to_vec();
+        for c in KNOWN_COLUMNS {
+            assert!(written.contains(&c), "{c} is not written by output.rs");
+        }
+        for c in &written {
+            assert!(
+                *c == "status" || KNOWN_COLUMNS.contains(c),
+                "{c} is not read"
+            );
+        }
+        assert_eq!(
+            crate::output::EVENTS_HEADER,
+            ["t", "kind", "target", "magnitude", "description"]
+        );
+    }
+
+    #[test]
+    fn draws_a_real_short_compare_run() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/scenario2.toml");
+        let mut sc = crate::scenario::Scenario::load(&path).unwrap();
+        sc.duration_s = 1.5;
+        let dir = temp_dir("real");
+        let variants = [
+            mmuav_core::controller::Variant::Csmc,
+            mmuav_core::controller::Variant::Pt2fasmc,
+        ];
+        crate::runner::compare(
+            &sc,
+            &variants,
+            Some(&dir),
+            crate::runner::RunOptions { progress: false },
+        )
+        .unwrap();
+        let files = draw_all(&dir).unwrap();
+        assert_eq!(files.len(), 22, "{files:?}");
+        assert!(files
+            .iter()
+            .any(|f| f.ends_with("plots/fig16_position_yaw.png")));
+        assert_images(&files);
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

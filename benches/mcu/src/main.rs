@@ -18,7 +18,10 @@ mod log_shim;
 mod measure;
 mod out;
 mod stack;
+// Shared with build.rs, host-sim (export) and examples/mcu_items.rs: not every item is used here.
+#[allow(dead_code)]
 mod trajectory;
+#[allow(dead_code)]
 mod workload;
 
 use core::mem::size_of;
@@ -69,7 +72,9 @@ impl Probe for Firmware<'_> {
     }
 
     fn note(&mut self, item: Item, key: &'static str, value: u32, how: Keep) {
-        let Some(slots) = self.notes.get_mut(item.index()) else { return };
+        let Some(slots) = self.notes.get_mut(item.index()) else {
+            return;
+        };
         for slot in slots.iter_mut() {
             match slot {
                 Some((k, v)) if *k == key => {
@@ -90,10 +95,24 @@ impl Probe for Firmware<'_> {
     }
 }
 
+/// Runs every call unmeasured and no item (only the host-equality comparison runs).
+struct Unmeasured;
+
+impl Probe for Unmeasured {
+    fn measure<R>(&mut self, _item: Item, f: impl FnOnce() -> R) -> R {
+        f()
+    }
+    fn wants(&self, _item: Item) -> bool {
+        false
+    }
+}
+
 #[entry]
 fn main() -> ! {
     log_shim::init();
-    let Some(mut cp) = cortex_m::Peripherals::take() else { out::exit(false) };
+    let Some(mut cp) = cortex_m::Peripherals::take() else {
+        out::exit(false)
+    };
     let mut timer = Timer::new(&mut cp.SYST);
     let cal = timer.calibrate();
     out::json_calibration(&cal);
@@ -101,14 +120,20 @@ fn main() -> ! {
     let traj = match Trajectory::parse(TRAJECTORY) {
         Ok(t) => t,
         Err(e) => {
-            out::print(format_args!("{{\"item\":\"error\",\"message\":\"{}\"}}\n", e));
+            out::print(format_args!(
+                "{{\"item\":\"error\",\"message\":\"{}\"}}\n",
+                e
+            ));
             out::exit(false)
         }
     };
     let host = match HostCommands::parse(HOST_COMMANDS) {
         Ok(h) => h,
         Err(e) => {
-            out::print(format_args!("{{\"item\":\"error\",\"message\":\"host commands: {}\"}}\n", e));
+            out::print(format_args!(
+                "{{\"item\":\"error\",\"message\":\"host commands: {}\"}}\n",
+                e
+            ));
             out::exit(false)
         }
     };
@@ -117,13 +142,23 @@ fn main() -> ! {
     memory();
     stack_peaks(&traj);
 
+    // Pass 1, unmeasured, with the core's log records on the console: the host-equality check.
+    let eq = workload::replay(&mut Unmeasured, &traj, Some(&host));
+    let ok = equality(&eq);
+    out::print(format_args!(
+        "{{\"item\":\"log\",\"records_printed\":{},\"note\":\"log level Info during the check, off while timing\"}}\n",
+        log_shim::records()
+    ));
+
+    // Pass 2, timed, logging off (formatting a record on the semihosting console would be
+    // counted in the step that logs it; a flight build would log to a buffer).
+    log::set_max_level(log::LevelFilter::Off);
     let mut fw = Firmware {
         timer: &timer,
         samples: [const { Samples::new() }; Item::COUNT],
         notes: [[None; NOTES]; Item::COUNT],
     };
-    let eq = workload::run_all(&mut fw, &traj, Some(&host));
-    let ok = equality(&eq);
+    workload::run_all(&mut fw, &traj, None);
     for item in Item::ALL {
         let i = item.index();
         let stats = fw.samples[i].stats();
@@ -147,7 +182,10 @@ struct Extra {
 
 impl Extra {
     fn new() -> Self {
-        Extra { buf: [0; 128], len: 0 }
+        Extra {
+            buf: [0; 128],
+            len: 0,
+        }
     }
     fn push(&mut self, key: &str, v: u32) {
         use core::fmt::Write;
@@ -180,18 +218,32 @@ fn equality(eq: &[Equality; trajectory::VARIANTS]) -> bool {
         let pass = e.failed == 0 && e.compared > 0;
         ok &= pass;
         out::print(format_args!(
-            "{{\"item\":\"host_equality\",\"variant\":\"{}\",\"compared\":{},\"bit_identical\":{},\"failed\":{},\"max_abs_diff\":{},\"max_rel_diff\":{},\"tolerance\":\"|target-host| <= {} * max(1,|host|), status bits exact\",\"pass\":{}}}\n",
+            "{{\"item\":\"host_equality\",\"variant\":\"{}\",\"compared\":{},\"bit_identical\":{},\"failed\":{},\"max_abs_diff\":{},\"max_rel_diff\":{},\"first_failed_step\":{},\"tolerance\":\"|target-host| <= {} * max(1,|host|), status bits exact\",\"pass\":{}}}\n",
             v.name(),
             e.compared,
             e.compared - e.differing,
             e.failed,
             Sci(e.max_abs_diff),
             Sci(e.max_rel_diff),
+            FirstFailed(e.first_failed_step),
             Sci(workload::REL_TOL),
             pass
         ));
     }
     ok
+}
+
+/// A step index, or `null` for none (`u32::MAX`).
+struct FirstFailed(u32);
+
+impl core::fmt::Display for FirstFailed {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        if self.0 == u32::MAX {
+            f.write_str("null")
+        } else {
+            write!(f, "{}", self.0)
+        }
+    }
 }
 
 /// Bytes of the core's types as this firmware holds them.
@@ -214,8 +266,12 @@ fn memory() {
 /// trajectory after step 0 warmed the controller up.
 fn stack_peaks(traj: &Trajectory) {
     for v in Variant::ALL {
-        let Some(mut c) = workload::controller(v) else { continue };
-        let (Some(s0), Some(s1)) = (traj.step(0), traj.step(1)) else { return };
+        let Some(mut c) = workload::controller(v) else {
+            continue;
+        };
+        let (Some(s0), Some(s1)) = (traj.step(0), traj.step(1)) else {
+            return;
+        };
         let _ = c.step(s0.dt, &s0.measurement, &s0.reference);
         let (bytes, _cmd) = stack::peak(|| c.step(s1.dt, &s1.measurement, &s1.reference));
         match bytes {
