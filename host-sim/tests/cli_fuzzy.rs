@@ -14,12 +14,10 @@ fn run(args: &[&str], input: &str) -> (bool, Vec<Value>, String) {
         .stderr(Stdio::piped())
         .spawn()
         .expect("spawn mmuav-sim");
-    child
-        .stdin
-        .take()
-        .unwrap()
-        .write_all(input.as_bytes())
-        .unwrap();
+    // A run that refuses its arguments exits without reading stdin: a broken pipe is fine.
+    if let Err(e) = child.stdin.take().unwrap().write_all(input.as_bytes()) {
+        assert_eq!(e.kind(), std::io::ErrorKind::BrokenPipe, "{e}");
+    }
     let out = child.wait_with_output().unwrap();
     let lines = String::from_utf8(out.stdout)
         .unwrap()
