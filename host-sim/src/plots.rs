@@ -780,9 +780,14 @@ fn draw_header<DB: DrawingBackend>(
     Ok(body)
 }
 
+/// Largest magnitude an axis shows: values beyond it (a diverging run) are drawn at the edge.
+const AXIS_LIMIT: f64 = 1e12;
+
+/// Axis range over the finite values, with a margin; within `+-AXIS_LIMIT`.
 fn finite_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for v in values.filter(|v| v.is_finite()) {
+        let v = v.clamp(-AXIS_LIMIT, AXIS_LIMIT);
         lo = lo.min(v);
         hi = hi.max(v);
     }
@@ -923,7 +928,10 @@ impl Figure for TimeFigure {
             let area = chart.plotting_area();
             for c in &panel.curves {
                 for seg in segments(&c.points, |p| p.1.is_finite()) {
-                    let px: Vec<(i32, i32)> = seg.iter().map(|p| area.map_coordinate(p)).collect();
+                    let px: Vec<(i32, i32)> = seg
+                        .iter()
+                        .map(|p| area.map_coordinate(&(p.0, p.1.clamp(y0, y1))))
+                        .collect();
                     draw_polyline(root, &px, c.color, c.dash, bitmap)?;
                 }
             }
@@ -1009,7 +1017,13 @@ impl Figure for PathFigure {
                 let area = chart.plotting_area();
                 let px: Vec<(i32, i32)> = seg
                     .iter()
-                    .map(|p| area.map_coordinate(&(p.0, p.2, p.1)))
+                    .map(|p| {
+                        area.map_coordinate(&(
+                            p.0.clamp(xr.0, xr.1),
+                            p.2.clamp(zr.0, zr.1),
+                            p.1.clamp(yr.0, yr.1),
+                        ))
+                    })
                     .collect();
                 draw_polyline(root, &px, c.color, c.dash, bitmap)?;
             }
@@ -1048,7 +1062,8 @@ impl Figure for BarFigure {
                 .iter()
                 .flat_map(|s| s.values[k].iter().flatten().copied())
                 .filter(|v| v.is_finite())
-                .fold(0.0f64, f64::max);
+                .fold(0.0f64, f64::max)
+                .min(AXIS_LIMIT);
             let top = if top > 0.0 { top * 1.3 } else { 1.0 };
             let mut chart = ChartBuilder::on(area)
                 .caption(names[k], font(20))
@@ -2081,6 +2096,35 @@ mod tests {
             })
             .collect();
         std::fs::write(&path, lines.join("\n")).unwrap();
+        let files = draw_all(&dir).unwrap();
+        assert_images(&files);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn huge_values_of_a_diverging_run_are_drawn_at_the_edge() {
+        let dir = synthetic_run("huge", 100);
+        let path = dir.join("csmc/timeseries.csv");
+        let text = std::fs::read_to_string(&path).unwrap();
+        let cols = ["x", "u4", "s_x"].map(|c| KNOWN_COLUMNS.iter().position(|k| *k == c).unwrap());
+        let lines: Vec<String> = text
+            .lines()
+            .enumerate()
+            .map(|(i, l)| {
+                let mut f: Vec<String> = l.split(',').map(String::from).collect();
+                if i > 80 {
+                    for c in cols {
+                        f[c] = if i % 2 == 0 { "1e308" } else { "-inf" }.into();
+                    }
+                }
+                f.join(",")
+            })
+            .collect();
+        std::fs::write(&path, lines.join("\n")).unwrap();
+        let summary = std::fs::read_to_string(dir.join("summary.json")).unwrap();
+        let summary = summary.replacen("\"x\":1.2", "\"x\":1e308", 1);
+        assert!(summary.contains("1e308"));
+        std::fs::write(dir.join("summary.json"), summary).unwrap();
         let files = draw_all(&dir).unwrap();
         assert_images(&files);
         let _ = std::fs::remove_dir_all(&dir);
