@@ -666,6 +666,8 @@ struct Curve3 {
     color: RGBColor,
     dash: Dash,
     points: Vec<(f64, f64, f64)>,
+    /// The run diverged: its path does not set the axes and is cut where it leaves them.
+    diverged: bool,
 }
 
 #[derive(Debug, Clone)]
@@ -972,7 +974,14 @@ impl Figure for PathFigure {
         bitmap: bool,
     ) -> DrawResult<DB> {
         let body = draw_header(root, &self.header)?;
-        let pts = || self.curves.iter().flat_map(|c| c.points.iter());
+        // A diverged run would otherwise stretch the box until the others are a dot.
+        let any_kept = self.curves.iter().any(|c| !c.diverged);
+        let pts = || {
+            self.curves
+                .iter()
+                .filter(move |c| !c.diverged || !any_kept)
+                .flat_map(|c| c.points.iter())
+        };
         let xr = finite_range(pts().map(|p| p.0));
         let yr = finite_range(pts().map(|p| p.1));
         let zr = finite_range(pts().map(|p| p.2));
@@ -1011,8 +1020,9 @@ impl Figure for PathFigure {
             chart.draw_series(std::iter::once(Text::new(text, at, lab.clone())))?;
         }
         for c in &self.curves {
+            let inside = |v: f64, r: (f64, f64)| v >= r.0 && v <= r.1;
             let finite =
-                |p: &(f64, f64, f64)| p.0.is_finite() && p.1.is_finite() && p.2.is_finite();
+                |p: &(f64, f64, f64)| inside(p.0, xr) && inside(p.1, yr) && inside(p.2, zr);
             for seg in segments(&c.points, finite) {
                 let area = chart.plotting_area();
                 let px: Vec<(i32, i32)> = seg
@@ -1648,6 +1658,12 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
         }
         Some(v)
     };
+    let run_diverged = |r: &Run| {
+        diverged(&r.controller)
+            || r.events
+                .iter()
+                .any(|e| e.kind.to_lowercase().contains("diverg"))
+    };
     let mut order: Vec<usize> = (0..runs.len()).collect();
     order.sort_by_key(|&i| runs[i].controller == "pt2fasmc");
     for &i in &order {
@@ -1657,6 +1673,7 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
                 color: ctx.color(i),
                 dash: Dash::Solid,
                 points: p,
+                diverged: run_diverged(r),
             });
         }
     }
@@ -1667,6 +1684,7 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
                 color: REF_COLOR,
                 dash: Dash::Dashed,
                 points: p,
+                diverged: false,
             });
         }
     } else {
@@ -1677,6 +1695,7 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
                     color: ctx.color(i),
                     dash: Dash::Dashed,
                     points: p,
+                    diverged: run_diverged(r),
                 });
             }
         }
@@ -1688,6 +1707,11 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
         if has_ref { reference() } else { Vec::new() },
     );
     header.footer = vec!["Dots mark the start of each path; z is vertical.".into()];
+    if curves3.iter().any(|c| c.diverged) && curves3.iter().any(|c| !c.diverged) {
+        header.footer.push(
+            "The axes fit the runs that did not diverge; a diverged path is cut at them.".into(),
+        );
+    }
     written.extend(save(
         &PathFigure {
             header,
