@@ -144,9 +144,8 @@ fn sitl(a: SitlArgs) -> Result<(), String> {
         }
         None => None,
     };
-    if !(a.max_distance.is_finite() && a.max_distance > 0.0)
-        || !(a.max_altitude.is_finite() && a.max_altitude > 0.0)
-    {
+    let positive = |v: f32| v.is_finite() && v > 0.0;
+    if !(positive(a.max_distance) && positive(a.max_altitude)) {
         return Err("--max-distance and --max-altitude must be positive".into());
     }
     let cfg = GatewayConfig {

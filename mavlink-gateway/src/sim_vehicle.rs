@@ -319,4 +319,45 @@ mod tests {
         );
         assert_eq!(v.state().rotor_failure[0], RotorFailure::Scale(0.5));
     }
+
+    /// FAILURE_TYPE_OFF on rotor 1 in a 2 m hover, with and without telling the controller.
+    /// Prints what happens (docs/mavlink.md quotes it); asserts only that the vehicle does not
+    /// fall while the simulation runs.
+    #[test]
+    fn rotor_off_outcome() {
+        for tell in [false, true] {
+            let sc = Scenario::from_toml_str(DEFAULT_SCENARIO).unwrap();
+            let mut v = SimVehicle::new(&sc, Variant::Pt2fasmc, false, tell).unwrap();
+            v.set_armed(true).unwrap();
+            let goal = [1.0, 0.5, 2.0];
+            v.set_target(Target {
+                position: goal,
+                ..Target::default()
+            })
+            .unwrap();
+            run(&mut v, 10.0);
+            v.inject_rotor_failure(0, RotorFailure::Off).unwrap();
+            let (mut worst, mut min_z, mut yaw_rate) = (0.0f32, f32::MAX, 0.0f32);
+            let t0 = v.state().time;
+            for _ in 0..(10.0 / v.dt()) as usize {
+                v.step();
+                let st = v.state();
+                let e = (0..3)
+                    .map(|i| (st.position[i] - goal[i]).powi(2))
+                    .sum::<f32>()
+                    .sqrt();
+                worst = worst.max(e);
+                min_z = min_z.min(st.position[2]);
+                yaw_rate = yaw_rate.max(st.attitude_rate[2].abs());
+            }
+            eprintln!(
+                "rotor 1 off, tell_controller={tell}: ran {:.2} s after the fault, halted: {:?}, \
+                 worst position error {worst:.3} m, lowest z {min_z:.3} m, peak |psi_dot| \
+                 {yaw_rate:.1} rad/s",
+                v.state().time - t0,
+                v.sim().diverged()
+            );
+            assert!(min_z > 1.5, "fell to {min_z} m");
+        }
+    }
 }
