@@ -122,6 +122,14 @@ impl Home {
         Ok(home)
     }
 
+    /// North and east offsets from home of a latitude and longitude (degrees), m, flat Earth
+    /// (the inverse of [`Home::global`] in the horizontal).
+    pub fn local(&self, lat: f64, lon: f64) -> [f32; 2] {
+        let n = (lat - self.lat).to_radians() * EARTH_RADIUS;
+        let e = (lon - self.lon).to_radians() * EARTH_RADIUS * self.lat.to_radians().cos();
+        [n as f32, e as f32]
+    }
+
     /// Latitude and longitude (degE7) and AMSL altitude (mm) of a NED offset from home.
     pub fn global(&self, ned: [f32; 3]) -> (i32, i32, i32) {
         let dlat = f64::from(ned[0]) / EARTH_RADIUS;

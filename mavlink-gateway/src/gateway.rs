@@ -402,6 +402,17 @@ impl Gateway {
                 ];
                 self.command(v, header, c.command, p);
             }
+            MavMessage::COMMAND_INT(c) if c.command == MavCmd::MAV_CMD_DO_REPOSITION => {
+                // Latitude and longitude in degE7 need more than f32's 24 bits.
+                #[allow(deprecated)]
+                let relative = matches!(
+                    c.frame,
+                    MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT
+                        | MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+                );
+                let (lat, lon) = (f64::from(c.x) * 1e-7, f64::from(c.y) * 1e-7);
+                self.reposition(v, header, c.param4, lat, lon, c.z, relative);
+            }
             MavMessage::COMMAND_INT(c) => {
                 let p = [
                     c.param1, c.param2, c.param3, c.param4, c.x as f32, c.y as f32, c.z,
@@ -569,6 +580,10 @@ impl Gateway {
                 }
             }
             MavCmd::MAV_CMD_DO_SET_MODE => self.do_set_mode(v, h, cmd, p, &st),
+            MavCmd::MAV_CMD_DO_REPOSITION => {
+                let (lat, lon) = (f64::from(p[4]), f64::from(p[5]));
+                self.reposition(v, h, p[3], lat, lon, p[6], false);
+            }
             MavCmd::MAV_CMD_INJECT_FAILURE => self.inject_failure(v, h, cmd, p),
             MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => {
                 let Some(s) = Stream::from_message_id(p[0] as u32).filter(|_| p[0] >= 0.0) else {
@@ -626,6 +641,49 @@ impl Gateway {
                 MAV_RESULT_UNSUPPORTED,
                 format!("Unsupported command {}", other as u32),
             ),
+        }
+    }
+
+    /// MAV_CMD_DO_REPOSITION (192), what QGroundControl's "go to" sends: fly to a global
+    /// position (altitude AMSL, or above home when `relative`), yaw `yaw` (NaN keeps it).
+    #[allow(clippy::too_many_arguments)]
+    fn reposition<V: Vehicle>(
+        &mut self,
+        v: &mut V,
+        h: MavHeader,
+        yaw: f32,
+        lat: f64,
+        lon: f64,
+        alt: f32,
+        relative: bool,
+    ) {
+        use MavResult::*;
+        let cmd = MavCmd::MAV_CMD_DO_REPOSITION;
+        let st = v.state();
+        if !st.armed {
+            return self.refuse(h, cmd, MAV_RESULT_DENIED, "Reposition: not armed".into());
+        }
+        let mut t = st.target;
+        let ned = self.cfg.home.local(lat, lon);
+        let up = if relative {
+            alt
+        } else {
+            (f64::from(alt) - self.cfg.home.alt) as f32
+        };
+        t.position = frames::from_ned([ned[0], ned[1], -up]);
+        if !yaw.is_nan() {
+            t.yaw = frames::yaw_from_ned(yaw.to_radians());
+        }
+        if let Err(e) = self.cfg.envelope.check(&t) {
+            self.counters.refused_setpoints += 1;
+            return self.refuse(h, cmd, MAV_RESULT_DENIED, format!("Reposition: {e}"));
+        }
+        match v.set_target(t) {
+            Ok(()) => {
+                self.ack(h, cmd, MAV_RESULT_ACCEPTED);
+                self.set_mode(Mode::Hold);
+            }
+            Err(e) => self.refuse(h, cmd, MAV_RESULT_FAILED, format!("Reposition: {e}")),
         }
     }
 
@@ -1415,6 +1473,45 @@ mod tests {
         let out = g.decode(gw.poll(&mut v, Duration::ZERO));
         assert!(texts(&out).contains(&"Takeoff complete".to_string()));
         assert_eq!(gw.mode(), Mode::Hold);
+    }
+
+    #[test]
+    fn reposition_goes_to_a_global_position() {
+        let (mut gw, mut v, mut g) = (Gateway::new(Default::default()), mock(), Gcs::new(None));
+        v.st.armed = true;
+        let home = Home::default();
+        // 10 m north, 5 m east of home, 3 m above it, as QGroundControl sends it.
+        let lat = home.lat + (10.0 / frames::EARTH_RADIUS).to_degrees();
+        let lon =
+            home.lon + (5.0 / (frames::EARTH_RADIUS * home.lat.to_radians().cos())).to_degrees();
+        let out = g.send(
+            &mut gw,
+            &mut v,
+            MavMessage::COMMAND_INT(COMMAND_INT_DATA {
+                param1: -1.0,
+                param4: f32::NAN,
+                x: (lat * 1e7).round() as i32,
+                y: (lon * 1e7).round() as i32,
+                z: (home.alt + 3.0) as f32,
+                command: MavCmd::MAV_CMD_DO_REPOSITION,
+                target_system: 1,
+                target_component: 1,
+                frame: MavFrame::MAV_FRAME_GLOBAL,
+                ..Default::default()
+            }),
+        );
+        assert_eq!(
+            acks(&out),
+            vec![(
+                MavCmd::MAV_CMD_DO_REPOSITION,
+                MavResult::MAV_RESULT_ACCEPTED
+            )]
+        );
+        let p = v.st.target.position;
+        assert!(
+            (p[0] - 10.0).abs() < 0.02 && (p[1] + 5.0).abs() < 0.02 && (p[2] - 3.0).abs() < 0.01,
+            "{p:?}"
+        );
     }
 
     #[test]
