@@ -131,10 +131,14 @@ fn sitl(a: SitlArgs) -> Result<(), String> {
         None => Scenario::from_toml_str(DEFAULT_SCENARIO)
             .map_err(|e| format!("built-in scenario: {e}"))?,
     };
-    let variant: Variant = a
-        .controller
-        .parse()
-        .map_err(|e| format!("--controller `{}`: {e:?}", a.controller))?;
+    let variant: Variant = a.controller.parse().map_err(|_| {
+        let names: Vec<_> = Variant::ALL.iter().map(|v| v.name()).collect();
+        format!(
+            "--controller `{}`: unknown controller (one of {})",
+            a.controller,
+            names.join(", ")
+        )
+    })?;
     let speed = Speed::parse(&a.speed)?;
     let home = Home::parse(&a.home)?;
     let signing_key = match &a.signing_key {

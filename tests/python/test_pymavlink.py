@@ -356,3 +356,22 @@ def test_signing_refuses_unsigned_and_replayed_commands(tmp_path):
     finally:
         err = g.stop()
     assert "unsigned: 1" in err and "replayed: 1" in err, err
+
+
+def test_arm_joints_follow_mav_cmd_user_1(gw):
+    gw.command(MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    assert gw.ack(MAV_CMD_COMPONENT_ARM_DISARM).result == MAV_RESULT_ACCEPTED
+    gw.command(31010, 0.3, -0.2)  # MAV_CMD_USER_1: q1_d, q2_d in rad
+    assert gw.ack(31010).result == MAV_RESULT_ACCEPTED
+    q = {}
+    deadline = time.monotonic() + 30.0 / SPEED + 10
+    while time.monotonic() < deadline:
+        m = gw.m.recv_match(type="NAMED_VALUE_FLOAT", blocking=True, timeout=1)
+        if m is not None:
+            q[m.name] = m.value
+        if "q1" in q and abs(q["q1"] - 0.3) < 0.02 and abs(q.get("q2", 9) + 0.2) < 0.02:
+            break
+    assert abs(q["q1"] - 0.3) < 0.02 and abs(q["q2"] + 0.2) < 0.02, q
+    assert abs(q["q1_d"] - 0.3) < 1e-6 and abs(q["q2_d"] + 0.2) < 1e-6, q
+    gw.command(31010, 3.0, 0.0)  # beyond +-pi/2: refused, target unchanged
+    assert gw.ack(31010).result == 2  # MAV_RESULT_DENIED
