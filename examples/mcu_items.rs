@@ -115,7 +115,9 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
         None => {
-            let mut p = Wall { ns: vec![Vec::new(); Item::COUNT] };
+            let mut p = Wall {
+                ns: vec![Vec::new(); Item::COUNT],
+            };
             workload::run_all(&mut p, &traj, None);
             for i in Item::ALL {
                 let v = &mut p.ns[i.index()];

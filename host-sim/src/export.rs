@@ -80,7 +80,9 @@ fn encode(inputs: &[Input]) -> Result<Vec<u8>, String> {
     let steps = u32::try_from(inputs.len()).map_err(|_| "too many steps".to_string())?;
     let mut out = header(&MAGIC_INPUTS, steps, 0).to_vec();
     for i in inputs {
-        out.extend_from_slice(&word_bytes::<INPUT_WORDS, { INPUT_WORDS * 4 }>(&input_words(i)));
+        out.extend_from_slice(&word_bytes::<INPUT_WORDS, { INPUT_WORDS * 4 }>(
+            &input_words(i),
+        ));
     }
     Ok(out)
 }
@@ -94,11 +96,12 @@ pub fn export(a: ExportArgs) -> Result<(), String> {
         .controller
         .parse()
         .map_err(|_| format!("unknown controller {:?}", a.controller))?;
-    let scenario = Scenario::load(&a.scenario)
-        .map_err(|e| format!("{}: {e}", a.scenario.display()))?;
+    let scenario =
+        Scenario::load(&a.scenario).map_err(|e| format!("{}: {e}", a.scenario.display()))?;
     let inputs = closed_loop_inputs(&scenario, variant, a.every, a.steps)?;
     let bytes = encode(&inputs)?;
-    let t = Trajectory::parse(&bytes).map_err(|e| format!("written table does not read back: {e}"))?;
+    let t =
+        Trajectory::parse(&bytes).map_err(|e| format!("written table does not read back: {e}"))?;
     if t.len() != inputs.len() || t.step(t.len() - 1).is_none() {
         return Err("written table does not read back".into());
     }

@@ -8,6 +8,8 @@ use std::time::Duration;
 use mavlink::dialects::common::*;
 use mavlink::{MavHeader, Message};
 
+use mmuav_core::signals::Status;
+
 use crate::codec::{Codec, Rejection};
 use crate::frames::{self, Home};
 use crate::streams::{Scheduler, Stream};
@@ -26,6 +28,18 @@ pub const FORCE_DISARM: f32 = 21196.0;
 pub const DEFAULT_TAKEOFF_ALT: f32 = 2.5;
 /// The gateway's own version, in AUTOPILOT_VERSION.
 const VERSION: (u32, u32, u32) = (0, 1, 0);
+
+/// Controller status flags reported by STATUSTEXT when they change (the fault-like ones; the
+/// frequent TILT_LIMITED, ALLOCATION_SATURATED, GAIN_GUARDED and ADAPTATION_FROZEN only go out
+/// in the `status` and `sat` NAMED_VALUE_FLOATs).
+pub const REPORTED_STATUS: [(Status, &str); 6] = [
+    (Status::INVALID_MEASUREMENT, "INVALID_MEASUREMENT"),
+    (Status::INVALID_REFERENCE, "INVALID_REFERENCE"),
+    (Status::INVALID_DT, "INVALID_DT"),
+    (Status::FUZZY_DEGENERATE, "FUZZY_DEGENERATE"),
+    (Status::ROTOR_FAILED, "ROTOR_FAILED"),
+    (Status::NUMERIC_FAULT, "NUMERIC_FAULT"),
+];
 
 /// Where setpoints are allowed to go (z-up frame, around home).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -223,6 +237,8 @@ pub struct Gateway {
     last_armed: bool,
     signing_limiter: Limiter,
     setpoint_limiter: Limiter,
+    status_limiter: Limiter,
+    reported_status: u16,
     out: Vec<MavMessage>,
 }
 
@@ -238,6 +254,8 @@ impl Gateway {
             last_armed: false,
             signing_limiter: Limiter::default(),
             setpoint_limiter: Limiter::default(),
+            status_limiter: Limiter::default(),
+            reported_status: 0,
             out: Vec::new(),
         }
     }
@@ -307,6 +325,7 @@ impl Gateway {
         }
         let st = v.state();
         self.supervise(v, &st);
+        self.report_status(st.status, now);
         for s in self.scheduler.due(now) {
             self.push_stream(s, &st);
         }
@@ -342,6 +361,30 @@ impl Gateway {
             }
             _ => {}
         }
+    }
+
+    /// STATUSTEXT when the fault-like controller flags change (at most once a second).
+    fn report_status(&mut self, status: u16, now: Duration) {
+        let mask = REPORTED_STATUS.iter().fold(0u16, |m, (s, _)| m | s.0);
+        let flagged = status & mask;
+        if flagged == self.reported_status || self.status_limiter.allow(now).is_none() {
+            return;
+        }
+        self.reported_status = flagged;
+        let names: Vec<&str> = REPORTED_STATUS
+            .iter()
+            .filter(|(s, _)| flagged & s.0 != 0)
+            .map(|(_, n)| *n)
+            .collect();
+        let (severity, text) = if names.is_empty() {
+            (MavSeverity::MAV_SEVERITY_INFO, "Controller: ok".to_string())
+        } else {
+            (
+                MavSeverity::MAV_SEVERITY_CRITICAL,
+                format!("Controller: {}", names.join(" ")),
+            )
+        };
+        self.text(severity, text);
     }
 
     fn set_mode(&mut self, m: Mode) {
@@ -1700,6 +1743,25 @@ mod tests {
         assert_eq!(gw.counters().frames, 0);
         assert_eq!(gw.counters().dropped(), 2000, "{:?}", gw.counters());
         assert!(!v.st.armed);
+    }
+
+    #[test]
+    fn controller_fault_flags_are_reported_on_change() {
+        let (mut gw, mut v, g) = (Gateway::new(Default::default()), mock(), Gcs::new(None));
+        let t = |gw: &mut Gateway, v: &mut Mock, ms: u64| {
+            texts(&g.decode(gw.poll(v, Duration::from_millis(ms))))
+        };
+        assert!(t(&mut gw, &mut v, 0).is_empty());
+        v.st.status = Status::ROTOR_FAILED.0 | Status::ALLOCATION_SATURATED.0;
+        assert_eq!(
+            t(&mut gw, &mut v, 10),
+            vec!["Controller: ROTOR_FAILED".to_string()]
+        );
+        // Saturation alone toggling is not news.
+        v.st.status = Status::ROTOR_FAILED.0;
+        assert!(t(&mut gw, &mut v, 2000).is_empty());
+        v.st.status = 0;
+        assert_eq!(t(&mut gw, &mut v, 3000), vec!["Controller: ok".to_string()]);
     }
 
     #[test]

@@ -59,7 +59,12 @@ fn u32_at(b: &[u8], at: usize) -> Option<u32> {
 }
 
 /// Checks a header and the length; returns the step count.
-fn check(bytes: &[u8], magic: &[u8; 8], variants: u32, record_words: usize) -> Result<usize, TableError> {
+fn check(
+    bytes: &[u8],
+    magic: &[u8; 8],
+    variants: u32,
+    record_words: usize,
+) -> Result<usize, TableError> {
     if bytes.get(..8) != Some(&magic[..]) {
         return Err(TableError::BadHeader);
     }
@@ -175,7 +180,12 @@ pub struct HostCommands<'a> {
 impl<'a> HostCommands<'a> {
     /// Checks the header and the length.
     pub fn parse(bytes: &'a [u8]) -> Result<Self, TableError> {
-        let steps = check(bytes, &MAGIC_COMMANDS, VARIANTS as u32, VARIANTS * COMMAND_WORDS)?;
+        let steps = check(
+            bytes,
+            &MAGIC_COMMANDS,
+            VARIANTS as u32,
+            VARIANTS * COMMAND_WORDS,
+        )?;
         Ok(HostCommands { bytes, steps })
     }
 
@@ -194,7 +204,10 @@ impl<'a> HostCommands<'a> {
         if i >= self.steps || v >= VARIANTS {
             return None;
         }
-        words(self.bytes, HEADER_BYTES + (i * VARIANTS + v) * COMMAND_WORDS * 4)
+        words(
+            self.bytes,
+            HEADER_BYTES + (i * VARIANTS + v) * COMMAND_WORDS * 4,
+        )
     }
 }
 

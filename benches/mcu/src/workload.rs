@@ -11,13 +11,15 @@
 use core::hint::black_box;
 
 use mmuav_core::allocation::RotorAllocator;
-use mmuav_core::observer::DisturbanceObserver;
 use mmuav_core::controller::{Controller, Variant};
-use mmuav_core::params::ControllerConfig;
 use mmuav_core::fuzzy::{Firing, RuleBase, SortOrder, TypeReducer};
+use mmuav_core::observer::DisturbanceObserver;
+use mmuav_core::params::ControllerConfig;
 use mmuav_core::signals::{Command, Measurement, Reference};
 
-use crate::trajectory::{command_words, HostCommands, Trajectory, COMMAND_WORDS, STATUS_WORD, VARIANTS};
+use crate::trajectory::{
+    command_words, HostCommands, Trajectory, COMMAND_WORDS, STATUS_WORD, VARIANTS,
+};
 
 /// Everything measured, in output order.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -203,7 +205,10 @@ pub fn replay<P: Probe>(
     traj: &Trajectory,
     host: Option<&HostCommands>,
 ) -> [Equality; VARIANTS] {
-    let mut eq = [Equality { first_failed_step: u32::MAX, ..Equality::default() }; VARIANTS];
+    let mut eq = [Equality {
+        first_failed_step: u32::MAX,
+        ..Equality::default()
+    }; VARIANTS];
     for (vi, v) in Variant::ALL.iter().copied().enumerate() {
         let (item, _) = variant_items(v);
         let Some(e) = eq.get_mut(vi) else { break };
@@ -221,7 +226,9 @@ pub fn replay<P: Probe>(
             } else {
                 c.step(s.dt, &s.measurement, &s.reference)
             };
-            let Some(want) = host.and_then(|h| h.get(i, vi)) else { continue };
+            let Some(want) = host.and_then(|h| h.get(i, vi)) else {
+                continue;
+            };
             compare(e, i, &command_words(&cmd), &want);
         }
         if host.is_some_and(|h| h.len() != traj.len()) {
@@ -338,13 +345,21 @@ fn fuzzy_items(n: usize) -> (Item, [Item; 3], [Item; 3]) {
         (
             Item::FiringN9,
             [Item::ReduceKmN9, Item::ReduceEkmN9, Item::ReduceExactN9],
-            [Item::ReduceKmN9Worst, Item::ReduceEkmN9Worst, Item::ReduceExactN9Worst],
+            [
+                Item::ReduceKmN9Worst,
+                Item::ReduceEkmN9Worst,
+                Item::ReduceExactN9Worst,
+            ],
         )
     } else {
         (
             Item::FiringN81,
             [Item::ReduceKmN81, Item::ReduceEkmN81, Item::ReduceExactN81],
-            [Item::ReduceKmN81Worst, Item::ReduceEkmN81Worst, Item::ReduceExactN81Worst],
+            [
+                Item::ReduceKmN81Worst,
+                Item::ReduceEkmN81Worst,
+                Item::ReduceExactN81Worst,
+            ],
         )
     }
 }
@@ -389,7 +404,11 @@ pub fn fuzzy<P: Probe, const INPUTS: usize, const N: usize>(p: &mut P, traj: &Tr
     };
     let mut rng = Rng::new(0xF022_0000 ^ N as u32);
     let th: [f32; N] = theta(&mut rng);
-    let mut orders = [SortOrder::<N>::new(), SortOrder::<N>::new(), SortOrder::<N>::new()];
+    let mut orders = [
+        SortOrder::<N>::new(),
+        SortOrder::<N>::new(),
+        SortOrder::<N>::new(),
+    ];
     for i in 0..traj.len() {
         let Some(s) = traj.step(i) else { break };
         let x: [f32; INPUTS] = fuzzy_inputs(&s.measurement, &s.reference);
@@ -461,12 +480,19 @@ pub fn allocation<P: Probe>(p: &mut P, traj: &Trajectory) {
     let cfg = ControllerConfig::default();
     let alloc = RotorAllocator::new(&cfg.physical);
     if p.wants(Item::Allocation) {
-        let Some(mut c) = controller(Variant::Pt2fasmc) else { return };
+        let Some(mut c) = controller(Variant::Pt2fasmc) else {
+            return;
+        };
         for i in 0..traj.len() {
             let Some(s) = traj.step(i) else { break };
             let u = c.step(s.dt, &s.measurement, &s.reference).u;
             let a = p.measure(Item::Allocation, || alloc.allocate(black_box(&u)));
-            p.note(Item::Allocation, "saturated", u32::from(a.saturated), Keep::Sum);
+            p.note(
+                Item::Allocation,
+                "saturated",
+                u32::from(a.saturated),
+                Keep::Sum,
+            );
         }
     }
     if p.wants(Item::AllocationWorst) {
@@ -483,7 +509,12 @@ pub fn allocation<P: Probe>(p: &mut P, traj: &Trajectory) {
             ];
             let al = if draw % 2 == 0 { &alloc } else { &failed };
             let a = p.measure(Item::AllocationWorst, || al.allocate(black_box(&u)));
-            p.note(Item::AllocationWorst, "saturated", u32::from(a.saturated), Keep::Sum);
+            p.note(
+                Item::AllocationWorst,
+                "saturated",
+                u32::from(a.saturated),
+                Keep::Sum,
+            );
         }
     }
 }
@@ -496,11 +527,20 @@ pub fn fuzzy_estimates<P: Probe>(p: &mut P, traj: &Trajectory) {
     if !p.wants(Item::FuzzyEstimates) {
         return;
     }
-    let Some(mut c) = controller(Variant::Pt2fasmc) else { return };
+    let Some(mut c) = controller(Variant::Pt2fasmc) else {
+        return;
+    };
     for i in 0..traj.len() {
         let Some(s) = traj.step(i) else { break };
         let m = &s.measurement;
-        let pos = [m.attitude[0], m.attitude[1], m.attitude[2], m.position[2], m.position[0], m.position[1]];
+        let pos = [
+            m.attitude[0],
+            m.attitude[1],
+            m.attitude[2],
+            m.position[2],
+            m.position[0],
+            m.position[1],
+        ];
         let vel = [
             m.attitude_rate[0],
             m.attitude_rate[1],
@@ -517,7 +557,12 @@ pub fn fuzzy_estimates<P: Probe>(p: &mut P, traj: &Trajectory) {
             }
             ok & black_box(am.arm(m.joint, m.joint_rate)).ok
         });
-        p.note(Item::FuzzyEstimates, "degenerate", u32::from(!ok), Keep::Sum);
+        p.note(
+            Item::FuzzyEstimates,
+            "degenerate",
+            u32::from(!ok),
+            Keep::Sum,
+        );
         let _ = c.step(s.dt, &s.measurement, &s.reference);
     }
 }
