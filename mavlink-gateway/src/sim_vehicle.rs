@@ -51,20 +51,24 @@ impl SimVehicle {
         tell_controller: bool,
     ) -> Result<Self, String> {
         let mut sim = Simulation::new(scenario, variant).map_err(|e| e.to_string())?;
-        let s = *sim.plant();
+        let mut s = *sim.plant();
+        if !airborne {
+            // On the ground below the scenario's initial position, level, at rest, disarmed.
+            sim.set_ground(true);
+            s.position[2] = 0.0;
+            s.velocity = [0.0; 3];
+            s.attitude[0] = 0.0;
+            s.attitude[1] = 0.0;
+            s.attitude_rate = [0.0; 3];
+            s.joint_rate = [0.0; 2];
+            sim.set_plant_state(s);
+            sim.set_armed(false);
+        }
         let target = Target {
             position: s.position.map(|v| v as f32),
             yaw: s.attitude[2] as f32,
             joint: s.joint.map(|v| v as f32),
         };
-        if !airborne {
-            sim.set_ground(true);
-            let mut g = s;
-            g.position[2] = g.position[2].max(0.0);
-            g.velocity = [0.0; 3];
-            sim.set_plant_state(g);
-            sim.set_armed(false);
-        }
         let params = PARAMS
             .iter()
             .map(|p| ParamInfo {
@@ -243,6 +247,19 @@ mod tests {
         for _ in 0..n {
             v.step();
         }
+    }
+
+    #[test]
+    fn any_scenario_starts_on_the_ground() {
+        let text = include_str!("../../scenarios/scenario2.toml");
+        let sc = Scenario::from_toml_str(text).expect("scenario2");
+        let mut v = SimVehicle::new(&sc, Variant::Pt2fasmc, false, false).unwrap();
+        run(&mut v, 0.5);
+        let st = v.state();
+        assert!(st.on_ground && !st.armed, "{st:?}");
+        let v = SimVehicle::new(&sc, Variant::Pt2fasmc, true, false).unwrap();
+        let st = v.state();
+        assert!(st.armed && (st.position[2] - 1.0).abs() < 1e-6, "{st:?}");
     }
 
     #[test]
