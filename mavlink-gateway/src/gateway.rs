@@ -8,6 +8,8 @@ use std::time::Duration;
 use mavlink::dialects::common::*;
 use mavlink::{MavHeader, Message};
 
+use mmuav_core::signals::Status;
+
 use crate::codec::{Codec, Rejection};
 use crate::frames::{self, Home};
 use crate::streams::{Scheduler, Stream};
@@ -26,6 +28,18 @@ pub const FORCE_DISARM: f32 = 21196.0;
 pub const DEFAULT_TAKEOFF_ALT: f32 = 2.5;
 /// The gateway's own version, in AUTOPILOT_VERSION.
 const VERSION: (u32, u32, u32) = (0, 1, 0);
+
+/// Controller status flags reported by STATUSTEXT when they change (the fault-like ones; the
+/// frequent TILT_LIMITED, ALLOCATION_SATURATED, GAIN_GUARDED and ADAPTATION_FROZEN only go out
+/// in the `status` and `sat` NAMED_VALUE_FLOATs).
+pub const REPORTED_STATUS: [(Status, &str); 6] = [
+    (Status::INVALID_MEASUREMENT, "INVALID_MEASUREMENT"),
+    (Status::INVALID_REFERENCE, "INVALID_REFERENCE"),
+    (Status::INVALID_DT, "INVALID_DT"),
+    (Status::FUZZY_DEGENERATE, "FUZZY_DEGENERATE"),
+    (Status::ROTOR_FAILED, "ROTOR_FAILED"),
+    (Status::NUMERIC_FAULT, "NUMERIC_FAULT"),
+];
 
 /// Where setpoints are allowed to go (z-up frame, around home).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -223,6 +237,8 @@ pub struct Gateway {
     last_armed: bool,
     signing_limiter: Limiter,
     setpoint_limiter: Limiter,
+    status_limiter: Limiter,
+    reported_status: u16,
     out: Vec<MavMessage>,
 }
 
@@ -238,6 +254,8 @@ impl Gateway {
             last_armed: false,
             signing_limiter: Limiter::default(),
             setpoint_limiter: Limiter::default(),
+            status_limiter: Limiter::default(),
+            reported_status: 0,
             out: Vec::new(),
         }
     }
@@ -307,6 +325,7 @@ impl Gateway {
         }
         let st = v.state();
         self.supervise(v, &st);
+        self.report_status(st.status, now);
         for s in self.scheduler.due(now) {
             self.push_stream(s, &st);
         }
@@ -342,6 +361,30 @@ impl Gateway {
             }
             _ => {}
         }
+    }
+
+    /// STATUSTEXT when the fault-like controller flags change (at most once a second).
+    fn report_status(&mut self, status: u16, now: Duration) {
+        let mask = REPORTED_STATUS.iter().fold(0u16, |m, (s, _)| m | s.0);
+        let flagged = status & mask;
+        if flagged == self.reported_status || self.status_limiter.allow(now).is_none() {
+            return;
+        }
+        self.reported_status = flagged;
+        let names: Vec<&str> = REPORTED_STATUS
+            .iter()
+            .filter(|(s, _)| flagged & s.0 != 0)
+            .map(|(_, n)| *n)
+            .collect();
+        let (severity, text) = if names.is_empty() {
+            (MavSeverity::MAV_SEVERITY_INFO, "Controller: ok".to_string())
+        } else {
+            (
+                MavSeverity::MAV_SEVERITY_CRITICAL,
+                format!("Controller: {}", names.join(" ")),
+            )
+        };
+        self.text(severity, text);
     }
 
     fn set_mode(&mut self, m: Mode) {
@@ -401,6 +444,17 @@ impl Gateway {
                     c.param1, c.param2, c.param3, c.param4, c.param5, c.param6, c.param7,
                 ];
                 self.command(v, header, c.command, p);
+            }
+            MavMessage::COMMAND_INT(c) if c.command == MavCmd::MAV_CMD_DO_REPOSITION => {
+                // Latitude and longitude in degE7 need more than f32's 24 bits.
+                #[allow(deprecated)]
+                let relative = matches!(
+                    c.frame,
+                    MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT
+                        | MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+                );
+                let (lat, lon) = (f64::from(c.x) * 1e-7, f64::from(c.y) * 1e-7);
+                self.reposition(v, header, c.param4, lat, lon, c.z, relative);
             }
             MavMessage::COMMAND_INT(c) => {
                 let p = [
@@ -569,6 +623,10 @@ impl Gateway {
                 }
             }
             MavCmd::MAV_CMD_DO_SET_MODE => self.do_set_mode(v, h, cmd, p, &st),
+            MavCmd::MAV_CMD_DO_REPOSITION => {
+                let (lat, lon) = (f64::from(p[4]), f64::from(p[5]));
+                self.reposition(v, h, p[3], lat, lon, p[6], false);
+            }
             MavCmd::MAV_CMD_INJECT_FAILURE => self.inject_failure(v, h, cmd, p),
             MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => {
                 let Some(s) = Stream::from_message_id(p[0] as u32).filter(|_| p[0] >= 0.0) else {
@@ -626,6 +684,49 @@ impl Gateway {
                 MAV_RESULT_UNSUPPORTED,
                 format!("Unsupported command {}", other as u32),
             ),
+        }
+    }
+
+    /// MAV_CMD_DO_REPOSITION (192), what QGroundControl's "go to" sends: fly to a global
+    /// position (altitude AMSL, or above home when `relative`), yaw `yaw` (NaN keeps it).
+    #[allow(clippy::too_many_arguments)]
+    fn reposition<V: Vehicle>(
+        &mut self,
+        v: &mut V,
+        h: MavHeader,
+        yaw: f32,
+        lat: f64,
+        lon: f64,
+        alt: f32,
+        relative: bool,
+    ) {
+        use MavResult::*;
+        let cmd = MavCmd::MAV_CMD_DO_REPOSITION;
+        let st = v.state();
+        if !st.armed {
+            return self.refuse(h, cmd, MAV_RESULT_DENIED, "Reposition: not armed".into());
+        }
+        let mut t = st.target;
+        let ned = self.cfg.home.local(lat, lon);
+        let up = if relative {
+            alt
+        } else {
+            (f64::from(alt) - self.cfg.home.alt) as f32
+        };
+        t.position = frames::from_ned([ned[0], ned[1], -up]);
+        if !yaw.is_nan() {
+            t.yaw = frames::yaw_from_ned(yaw.to_radians());
+        }
+        if let Err(e) = self.cfg.envelope.check(&t) {
+            self.counters.refused_setpoints += 1;
+            return self.refuse(h, cmd, MAV_RESULT_DENIED, format!("Reposition: {e}"));
+        }
+        match v.set_target(t) {
+            Ok(()) => {
+                self.ack(h, cmd, MAV_RESULT_ACCEPTED);
+                self.set_mode(Mode::Hold);
+            }
+            Err(e) => self.refuse(h, cmd, MAV_RESULT_FAILED, format!("Reposition: {e}")),
         }
     }
 
@@ -1418,6 +1519,45 @@ mod tests {
     }
 
     #[test]
+    fn reposition_goes_to_a_global_position() {
+        let (mut gw, mut v, mut g) = (Gateway::new(Default::default()), mock(), Gcs::new(None));
+        v.st.armed = true;
+        let home = Home::default();
+        // 10 m north, 5 m east of home, 3 m above it, as QGroundControl sends it.
+        let lat = home.lat + (10.0 / frames::EARTH_RADIUS).to_degrees();
+        let lon =
+            home.lon + (5.0 / (frames::EARTH_RADIUS * home.lat.to_radians().cos())).to_degrees();
+        let out = g.send(
+            &mut gw,
+            &mut v,
+            MavMessage::COMMAND_INT(COMMAND_INT_DATA {
+                param1: -1.0,
+                param4: f32::NAN,
+                x: (lat * 1e7).round() as i32,
+                y: (lon * 1e7).round() as i32,
+                z: (home.alt + 3.0) as f32,
+                command: MavCmd::MAV_CMD_DO_REPOSITION,
+                target_system: 1,
+                target_component: 1,
+                frame: MavFrame::MAV_FRAME_GLOBAL,
+                ..Default::default()
+            }),
+        );
+        assert_eq!(
+            acks(&out),
+            vec![(
+                MavCmd::MAV_CMD_DO_REPOSITION,
+                MavResult::MAV_RESULT_ACCEPTED
+            )]
+        );
+        let p = v.st.target.position;
+        assert!(
+            (p[0] - 10.0).abs() < 0.02 && (p[1] + 5.0).abs() < 0.02 && (p[2] - 3.0).abs() < 0.01,
+            "{p:?}"
+        );
+    }
+
+    #[test]
     fn parameters_read_set_and_refuse() {
         let (mut gw, mut v, mut g) = (Gateway::new(Default::default()), mock(), Gcs::new(None));
         let out = g.send(
@@ -1603,6 +1743,25 @@ mod tests {
         assert_eq!(gw.counters().frames, 0);
         assert_eq!(gw.counters().dropped(), 2000, "{:?}", gw.counters());
         assert!(!v.st.armed);
+    }
+
+    #[test]
+    fn controller_fault_flags_are_reported_on_change() {
+        let (mut gw, mut v, g) = (Gateway::new(Default::default()), mock(), Gcs::new(None));
+        let t = |gw: &mut Gateway, v: &mut Mock, ms: u64| {
+            texts(&g.decode(gw.poll(v, Duration::from_millis(ms))))
+        };
+        assert!(t(&mut gw, &mut v, 0).is_empty());
+        v.st.status = Status::ROTOR_FAILED.0 | Status::ALLOCATION_SATURATED.0;
+        assert_eq!(
+            t(&mut gw, &mut v, 10),
+            vec!["Controller: ROTOR_FAILED".to_string()]
+        );
+        // Saturation alone toggling is not news.
+        v.st.status = Status::ROTOR_FAILED.0;
+        assert!(t(&mut gw, &mut v, 2000).is_empty());
+        v.st.status = 0;
+        assert_eq!(t(&mut gw, &mut v, 3000), vec!["Controller: ok".to_string()]);
     }
 
     #[test]

@@ -131,10 +131,14 @@ fn sitl(a: SitlArgs) -> Result<(), String> {
         None => Scenario::from_toml_str(DEFAULT_SCENARIO)
             .map_err(|e| format!("built-in scenario: {e}"))?,
     };
-    let variant: Variant = a
-        .controller
-        .parse()
-        .map_err(|e| format!("--controller `{}`: {e:?}", a.controller))?;
+    let variant: Variant = a.controller.parse().map_err(|_| {
+        let names: Vec<_> = Variant::ALL.iter().map(|v| v.name()).collect();
+        format!(
+            "--controller `{}`: unknown controller (one of {})",
+            a.controller,
+            names.join(", ")
+        )
+    })?;
     let speed = Speed::parse(&a.speed)?;
     let home = Home::parse(&a.home)?;
     let signing_key = match &a.signing_key {
@@ -144,9 +148,8 @@ fn sitl(a: SitlArgs) -> Result<(), String> {
         }
         None => None,
     };
-    if !(a.max_distance.is_finite() && a.max_distance > 0.0)
-        || !(a.max_altitude.is_finite() && a.max_altitude > 0.0)
-    {
+    let positive = |v: f32| v.is_finite() && v > 0.0;
+    if !(positive(a.max_distance) && positive(a.max_altitude)) {
         return Err("--max-distance and --max-altitude must be positive".into());
     }
     let cfg = GatewayConfig {

@@ -51,20 +51,24 @@ impl SimVehicle {
         tell_controller: bool,
     ) -> Result<Self, String> {
         let mut sim = Simulation::new(scenario, variant).map_err(|e| e.to_string())?;
-        let s = *sim.plant();
+        let mut s = *sim.plant();
+        if !airborne {
+            // On the ground below the scenario's initial position, level, at rest, disarmed.
+            sim.set_ground(true);
+            s.position[2] = 0.0;
+            s.velocity = [0.0; 3];
+            s.attitude[0] = 0.0;
+            s.attitude[1] = 0.0;
+            s.attitude_rate = [0.0; 3];
+            s.joint_rate = [0.0; 2];
+            sim.set_plant_state(s);
+            sim.set_armed(false);
+        }
         let target = Target {
             position: s.position.map(|v| v as f32),
             yaw: s.attitude[2] as f32,
             joint: s.joint.map(|v| v as f32),
         };
-        if !airborne {
-            sim.set_ground(true);
-            let mut g = s;
-            g.position[2] = g.position[2].max(0.0);
-            g.velocity = [0.0; 3];
-            sim.set_plant_state(g);
-            sim.set_armed(false);
-        }
         let params = PARAMS
             .iter()
             .map(|p| ParamInfo {
@@ -246,6 +250,19 @@ mod tests {
     }
 
     #[test]
+    fn any_scenario_starts_on_the_ground() {
+        let text = include_str!("../../scenarios/scenario2.toml");
+        let sc = Scenario::from_toml_str(text).expect("scenario2");
+        let mut v = SimVehicle::new(&sc, Variant::Pt2fasmc, false, false).unwrap();
+        run(&mut v, 0.5);
+        let st = v.state();
+        assert!(st.on_ground && !st.armed, "{st:?}");
+        let v = SimVehicle::new(&sc, Variant::Pt2fasmc, true, false).unwrap();
+        let st = v.state();
+        assert!(st.armed && (st.position[2] - 1.0).abs() < 1e-6, "{st:?}");
+    }
+
+    #[test]
     fn starts_disarmed_on_the_ground_and_stays_there() {
         let mut v = vehicle();
         run(&mut v, 1.0);
@@ -318,5 +335,46 @@ mod tests {
             after[0]
         );
         assert_eq!(v.state().rotor_failure[0], RotorFailure::Scale(0.5));
+    }
+
+    /// FAILURE_TYPE_OFF on rotor 1 in a 2 m hover, with and without telling the controller.
+    /// Prints what happens (docs/mavlink.md quotes it); asserts only that the vehicle does not
+    /// fall while the simulation runs.
+    #[test]
+    fn rotor_off_outcome() {
+        for tell in [false, true] {
+            let sc = Scenario::from_toml_str(DEFAULT_SCENARIO).unwrap();
+            let mut v = SimVehicle::new(&sc, Variant::Pt2fasmc, false, tell).unwrap();
+            v.set_armed(true).unwrap();
+            let goal = [1.0, 0.5, 2.0];
+            v.set_target(Target {
+                position: goal,
+                ..Target::default()
+            })
+            .unwrap();
+            run(&mut v, 10.0);
+            v.inject_rotor_failure(0, RotorFailure::Off).unwrap();
+            let (mut worst, mut min_z, mut yaw_rate) = (0.0f32, f32::MAX, 0.0f32);
+            let t0 = v.state().time;
+            for _ in 0..(10.0 / v.dt()) as usize {
+                v.step();
+                let st = v.state();
+                let e = (0..3)
+                    .map(|i| (st.position[i] - goal[i]).powi(2))
+                    .sum::<f32>()
+                    .sqrt();
+                worst = worst.max(e);
+                min_z = min_z.min(st.position[2]);
+                yaw_rate = yaw_rate.max(st.attitude_rate[2].abs());
+            }
+            eprintln!(
+                "rotor 1 off, tell_controller={tell}: ran {:.2} s after the fault, halted: {:?}, \
+                 worst position error {worst:.3} m, lowest z {min_z:.3} m, peak |psi_dot| \
+                 {yaw_rate:.1} rad/s",
+                v.state().time - t0,
+                v.sim().diverged()
+            );
+            assert!(min_z > 1.5, "fell to {min_z} m");
+        }
     }
 }
