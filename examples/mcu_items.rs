@@ -100,11 +100,7 @@ fn main() -> ExitCode {
             };
             let mut p = Callgrind { item, calls: 0 };
             workload::run_all(&mut p, &traj, None);
-            println!(
-                "{{\"item\":\"{}\",\"calls\":{}}}",
-                item.name(),
-                p.calls
-            );
+            println!("{{\"item\":\"{}\",\"calls\":{}}}", item.name(), p.calls);
             ExitCode::SUCCESS
         }
         None => {
