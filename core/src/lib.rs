@@ -12,7 +12,33 @@
 //! - [`fuzzy`]: interval type-2 fuzzy sets (46), grid rule bases and firing intervals (47)-(48),
 //!   and Karnik–Mendel type reduction (50)-(57).
 //! - [`signals`]: what goes in and out of one control step: the measured state (16), the reference,
-//!   and the command.
+//!   and the command ([`signals::Command`], [`signals::Status`], [`signals::Diagnostics`]).
+//! - [`params`]: Table 3 ([`params::PhysicalParams`]), Table 4 ([`params::Gains`]) and every
+//!   value the paper omits, in one place, each reachable by a short name ([`params::PARAMS`]).
+//! - [`model`]: the nominal model (1)/(23) with (5), (7)-(14), typos fixed as the plant fixes them.
+//! - [`sliding`]: tracking errors and sliding surfaces (28)-(31), switching functions, the
+//!   boundary-layer distance of the adaptive laws.
+//! - [`virtual_control`]: (20)-(22) with a tilt limit, and the command filter that gives
+//!   `phi_d_dot`, `phi_d_ddot`.
+//! - [`csmc`]: the law shape of (37), shared by (70) and (94).
+//! - [`adaptive`]: the adaptive type-2 fuzzy estimates (63)-(66) and laws (71), with projection.
+//! - [`observer`]: the nonlinear disturbance observer (88)-(93).
+//! - [`allocation`]: `U1..U4 -> F1..F6`, the inverse of (6) with bounds, priorities and failed
+//!   rotors.
+//! - [`controller`]: [`controller::Controller`], one `step(dt, &Measurement, &Reference) ->
+//!   Command` for the variants CSMC, adaptive type-2 (70), PT2FASMC (94) and its type-1 ablation.
+//!
+//! ```
+//! use mmuav_core::controller::{Controller, ControllerConfig, Variant};
+//! use mmuav_core::signals::{Measurement, Reference};
+//! let mut c = Controller::new(Variant::Pt2fasmc, &ControllerConfig::default())?;
+//! let m = Measurement { position: [0.0, 0.0, 1.0], ..Measurement::default() };
+//! let r = Reference { position: [0.0, 0.0, 1.0], ..Reference::default() };
+//! let cmd = c.step(0.001, &m, &r);
+//! assert!(cmd.status.is_ok());
+//! assert!((cmd.u[3] - 3.62 * 9.81).abs() < 1e-3); // hover thrust
+//! # Ok::<(), mmuav_core::controller::ConfigError>(())
+//! ```
 //!
 //! Time is passed in, never read: every stateful item takes `dt` (seconds) as an argument.
 //! Logging goes through the [`log`] facade only.
