@@ -6,6 +6,9 @@
 //! `docs/performance.md` reports: criterion gives means and medians, not the worst step a
 //! flight loop has to budget for).
 
+// Index loops over the channels read like the model; keep them.
+#![allow(clippy::needless_range_loop)]
+
 use criterion::{criterion_group, criterion_main, Criterion};
 use mmuav_core::allocation::RotorAllocator;
 use mmuav_core::controller::{Controller, ControllerConfig, Variant};
