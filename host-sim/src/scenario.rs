@@ -753,6 +753,26 @@ mod tests {
     }
 
     #[test]
+    fn rotor_faults_and_parameter_changes_parse_and_are_checked() {
+        let extra = "\n[[rotor_faults]]\nrotor = 3\nstart_s = 10.0\nfault = { kind = \"scale\", value = 0.5 }\n\
+                     \n[[rotor_faults]]\nrotor = 6\nstart_s = 12.0\nfault = { kind = \"off\" }\n";
+        let t = format!("{}{extra}", base());
+        let s = Scenario::from_toml_str(&t).unwrap();
+        assert_eq!(s.rotor_faults.len(), 2);
+        assert_eq!(s.rotor_faults[0].fault, RotorFault::Scale(0.5));
+        assert_eq!(s.rotor_faults[1].fault, RotorFault::Off);
+        let bad = t.replace("rotor = 6", "rotor = 7");
+        let e = Scenario::from_toml_str(&bad).unwrap_err().to_string();
+        assert!(e.contains("rotor_faults[1].rotor"), "{e}");
+        let bad = base().replacen("parameter = \"m\"", "parameter = \"mass\"", 1);
+        let e = Scenario::from_toml_str(&bad).unwrap_err().to_string();
+        assert!(e.contains("parameter_changes[0].parameter"), "{e}");
+        let bad = base().replacen("factor = 1.9", "factor = -1.0", 1);
+        let e = Scenario::from_toml_str(&bad).unwrap_err().to_string();
+        assert!(e.contains("parameter_changes[0]") && e.contains("m"), "{e}");
+    }
+
+    #[test]
     fn harmonic_derivatives_are_exact() {
         let axis = Axis {
             offset: 3.0,

@@ -822,6 +822,35 @@ mod tests {
     }
 
     #[test]
+    fn scheduled_rotor_fault_starts_at_its_time() {
+        let mut sc = scenario2();
+        sc.faults.clear();
+        sc.parameter_changes.clear();
+        sc.disturbance.enabled = false;
+        sc.rotor_faults.push(crate::scenario::RotorFaultSpec {
+            rotor: 2,
+            start_s: 1.0,
+            fault: RotorFault::Off,
+        });
+        let mut sim = Simulation::new(&sc, Variant::Pt2fasmc).unwrap();
+        while sim.time() < 1.5 {
+            let r = *sim.step();
+            assert!(sim.diverged().is_none());
+            if r.t < 1.0 - 0.5e-3 {
+                assert!(r.rotor_forces[1] > 0.0, "t = {}", r.t);
+            } else {
+                assert_eq!(r.rotor_forces[1], 0.0, "t = {}", r.t);
+            }
+        }
+        let e = sim
+            .events()
+            .iter()
+            .find(|e| e.kind == "rotor_fault")
+            .unwrap();
+        assert_eq!((e.t, e.target.as_str()), (1.0, "rotor2"));
+    }
+
+    #[test]
     fn mass_change_happens_at_its_time() {
         let sc = scenario2();
         let mut sim = Simulation::new(&sc, Variant::Csmc).unwrap();
