@@ -666,6 +666,8 @@ struct Curve3 {
     color: RGBColor,
     dash: Dash,
     points: Vec<(f64, f64, f64)>,
+    /// The run diverged: its path does not set the axes and is cut where it leaves them.
+    diverged: bool,
 }
 
 #[derive(Debug, Clone)]
@@ -780,9 +782,14 @@ fn draw_header<DB: DrawingBackend>(
     Ok(body)
 }
 
+/// Largest magnitude an axis shows: values beyond it (a diverging run) are drawn at the edge.
+const AXIS_LIMIT: f64 = 1e12;
+
+/// Axis range over the finite values, with a margin; within `+-AXIS_LIMIT`.
 fn finite_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for v in values.filter(|v| v.is_finite()) {
+        let v = v.clamp(-AXIS_LIMIT, AXIS_LIMIT);
         lo = lo.min(v);
         hi = hi.max(v);
     }
@@ -923,7 +930,10 @@ impl Figure for TimeFigure {
             let area = chart.plotting_area();
             for c in &panel.curves {
                 for seg in segments(&c.points, |p| p.1.is_finite()) {
-                    let px: Vec<(i32, i32)> = seg.iter().map(|p| area.map_coordinate(p)).collect();
+                    let px: Vec<(i32, i32)> = seg
+                        .iter()
+                        .map(|p| area.map_coordinate(&(p.0, p.1.clamp(y0, y1))))
+                        .collect();
                     draw_polyline(root, &px, c.color, c.dash, bitmap)?;
                 }
             }
@@ -964,7 +974,14 @@ impl Figure for PathFigure {
         bitmap: bool,
     ) -> DrawResult<DB> {
         let body = draw_header(root, &self.header)?;
-        let pts = || self.curves.iter().flat_map(|c| c.points.iter());
+        // A diverged run would otherwise stretch the box until the others are a dot.
+        let any_kept = self.curves.iter().any(|c| !c.diverged);
+        let pts = || {
+            self.curves
+                .iter()
+                .filter(move |c| !c.diverged || !any_kept)
+                .flat_map(|c| c.points.iter())
+        };
         let xr = finite_range(pts().map(|p| p.0));
         let yr = finite_range(pts().map(|p| p.1));
         let zr = finite_range(pts().map(|p| p.2));
@@ -1003,13 +1020,20 @@ impl Figure for PathFigure {
             chart.draw_series(std::iter::once(Text::new(text, at, lab.clone())))?;
         }
         for c in &self.curves {
+            let inside = |v: f64, r: (f64, f64)| v >= r.0 && v <= r.1;
             let finite =
-                |p: &(f64, f64, f64)| p.0.is_finite() && p.1.is_finite() && p.2.is_finite();
+                |p: &(f64, f64, f64)| inside(p.0, xr) && inside(p.1, yr) && inside(p.2, zr);
             for seg in segments(&c.points, finite) {
                 let area = chart.plotting_area();
                 let px: Vec<(i32, i32)> = seg
                     .iter()
-                    .map(|p| area.map_coordinate(&(p.0, p.2, p.1)))
+                    .map(|p| {
+                        area.map_coordinate(&(
+                            p.0.clamp(xr.0, xr.1),
+                            p.2.clamp(zr.0, zr.1),
+                            p.1.clamp(yr.0, yr.1),
+                        ))
+                    })
                     .collect();
                 draw_polyline(root, &px, c.color, c.dash, bitmap)?;
             }
@@ -1048,7 +1072,8 @@ impl Figure for BarFigure {
                 .iter()
                 .flat_map(|s| s.values[k].iter().flatten().copied())
                 .filter(|v| v.is_finite())
-                .fold(0.0f64, f64::max);
+                .fold(0.0f64, f64::max)
+                .min(AXIS_LIMIT);
             let top = if top > 0.0 { top * 1.3 } else { 1.0 };
             let mut chart = ChartBuilder::on(area)
                 .caption(names[k], font(20))
@@ -1633,6 +1658,12 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
         }
         Some(v)
     };
+    let run_diverged = |r: &Run| {
+        diverged(&r.controller)
+            || r.events
+                .iter()
+                .any(|e| e.kind.to_lowercase().contains("diverg"))
+    };
     let mut order: Vec<usize> = (0..runs.len()).collect();
     order.sort_by_key(|&i| runs[i].controller == "pt2fasmc");
     for &i in &order {
@@ -1642,6 +1673,7 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
                 color: ctx.color(i),
                 dash: Dash::Solid,
                 points: p,
+                diverged: run_diverged(r),
             });
         }
     }
@@ -1652,6 +1684,7 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
                 color: REF_COLOR,
                 dash: Dash::Dashed,
                 points: p,
+                diverged: false,
             });
         }
     } else {
@@ -1662,6 +1695,7 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
                     color: ctx.color(i),
                     dash: Dash::Dashed,
                     points: p,
+                    diverged: run_diverged(r),
                 });
             }
         }
@@ -1673,6 +1707,11 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
         if has_ref { reference() } else { Vec::new() },
     );
     header.footer = vec!["Dots mark the start of each path; z is vertical.".into()];
+    if curves3.iter().any(|c| c.diverged) && curves3.iter().any(|c| !c.diverged) {
+        header.footer.push(
+            "The axes fit the runs that did not diverge; a diverged path is cut at them.".into(),
+        );
+    }
     written.extend(save(
         &PathFigure {
             header,
@@ -2081,6 +2120,35 @@ mod tests {
             })
             .collect();
         std::fs::write(&path, lines.join("\n")).unwrap();
+        let files = draw_all(&dir).unwrap();
+        assert_images(&files);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn huge_values_of_a_diverging_run_are_drawn_at_the_edge() {
+        let dir = synthetic_run("huge", 100);
+        let path = dir.join("csmc/timeseries.csv");
+        let text = std::fs::read_to_string(&path).unwrap();
+        let cols = ["x", "u4", "s_x"].map(|c| KNOWN_COLUMNS.iter().position(|k| *k == c).unwrap());
+        let lines: Vec<String> = text
+            .lines()
+            .enumerate()
+            .map(|(i, l)| {
+                let mut f: Vec<String> = l.split(',').map(String::from).collect();
+                if i > 80 {
+                    for c in cols {
+                        f[c] = if i % 2 == 0 { "1e308" } else { "-inf" }.into();
+                    }
+                }
+                f.join(",")
+            })
+            .collect();
+        std::fs::write(&path, lines.join("\n")).unwrap();
+        let summary = std::fs::read_to_string(dir.join("summary.json")).unwrap();
+        let summary = summary.replacen("\"x\":1.2", "\"x\":1e308", 1);
+        assert!(summary.contains("1e308"));
+        std::fs::write(dir.join("summary.json"), summary).unwrap();
         let files = draw_all(&dir).unwrap();
         assert_images(&files);
         let _ = std::fs::remove_dir_all(&dir);
