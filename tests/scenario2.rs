@@ -41,32 +41,46 @@ fn pt2fasmc_beats_csmc_on_scenario2() {
     let p = &s.controllers["pt2fasmc"];
     let steps = 45_000;
     let report = format!(
-        "csmc: J1 {:.4e} J2 {:.4e} ISE x {:.4} y {:.4} z {:.4} diverged {}\n\
-         pt2fasmc: J1 {:.4e} J2 {:.4e} ISE x {:.4} y {:.4} z {:.4} diverged {}",
+        "csmc: J1 {:.4e} J2 {:.4e} ISE x {:.4e} y {:.4e} z {:.4e} diverged {} steps {}\n\
+         pt2fasmc: J1 {:.4e} J2 {:.4e} ISE x {:.4e} y {:.4e} z {:.4e} diverged {} steps {}",
         c.j1,
         c.j2,
         c.ise.x,
         c.ise.y,
         c.ise.z,
         c.diverged,
+        c.steps,
         p.j1,
         p.j2,
         p.ise.x,
         p.ise.y,
         p.ise.z,
-        p.diverged
+        p.diverged,
+        p.steps
     );
     eprintln!("{report}");
-    assert!(!c.diverged && c.steps == steps, "CSMC diverged\n{report}");
-    assert!(
-        !p.diverged && p.steps == steps,
-        "PT2FASMC diverged\n{report}"
-    );
-    assert!(p.j1 < c.j1, "J1: PT2FASMC not below CSMC\n{report}");
-    assert!(p.j2 < c.j2, "J2: PT2FASMC not below CSMC\n{report}");
-    assert!(p.ise.x < c.ise.x, "ISE x\n{report}");
-    assert!(p.ise.y < c.ise.y, "ISE y\n{report}");
-    assert!(p.ise.z < c.ise.z, "ISE z\n{report}");
+    // Every claim is checked and every failed one listed.
+    let claims = [
+        (
+            "CSMC ran the 45 s without diverging",
+            !c.diverged && c.steps == steps,
+        ),
+        (
+            "PT2FASMC ran the 45 s without diverging",
+            !p.diverged && p.steps == steps,
+        ),
+        ("J1: PT2FASMC below CSMC", p.j1 < c.j1),
+        ("J2: PT2FASMC below CSMC", p.j2 < c.j2),
+        ("ISE x: PT2FASMC below CSMC", p.ise.x < c.ise.x),
+        ("ISE y: PT2FASMC below CSMC", p.ise.y < c.ise.y),
+        ("ISE z: PT2FASMC below CSMC", p.ise.z < c.ise.z),
+    ];
+    let failed: Vec<&str> = claims
+        .iter()
+        .filter(|(_, ok)| !ok)
+        .map(|(n, _)| *n)
+        .collect();
+    assert!(failed.is_empty(), "claims not met: {failed:?}\n{report}");
     // The time series files exist with the contract header and one row per 10 steps.
     for v in ["csmc", "pt2fasmc"] {
         let ts = std::fs::read_to_string(dir.join(v).join("timeseries.csv")).unwrap();
