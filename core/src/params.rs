@@ -151,9 +151,13 @@ pub struct Gains {
     pub tilt_max: f32,
     /// **Ours**: natural frequency of the second-order command filter that turns `phi_d`,
     /// `theta_d` of (22) into smooth references with first and second derivatives, rad/s.
-    /// 40 rad/s: the lag of a slower filter sits inside the x/y loops; at 15 rad/s AdaptiveT2
-    /// oscillated in x on scenario2.toml (x ISE 0.72), at 40 it does not (0.14). Capped at
-    /// `0.5/dt` (20 rad/s at 100 Hz).
+    /// 25 rad/s: the lag of a slower filter sits inside the x/y loops, the second derivative
+    /// of a faster one is fed forward into the attitude loops and saturates the rotors. On
+    /// scenario2.toml AdaptiveT2 oscillates in x/y at 20 rad/s (x ISE 0.40, y 0.19) and not at
+    /// 25 (0.32, 0.0006); on scenario1.toml PT2FASMC diverges at 35 rad/s (111 s) and at
+    /// 40 rad/s (82.5 s: the pitch feed-forward after the x step at 80 s, with the mass grown
+    /// and U1..U3 faulted, saturates the rotors, the allocator sheds yaw, the vehicle is lost),
+    /// and tracks at 25 (x ISE 0.0014). Capped at `0.5/dt` (20 rad/s at 100 Hz).
     pub filter_omega: f32,
     /// **Ours**: damping ratio of that command filter (1 = critically damped, no overshoot).
     pub filter_zeta: f32,
@@ -197,7 +201,7 @@ impl Default for Gains {
             dead_zone: 0.1,
             switching: Switching::Saturation,
             tilt_max: 0.35,
-            filter_omega: 40.0,
+            filter_omega: 25.0,
             filter_zeta: 1.0,
             rho_min: 0.2,
             rho_max: 2.0,
