@@ -36,6 +36,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::fuzzy::{Fis2x3, Fis4x3, FuzzyError, RuleBase, TypeReducer};
+use crate::math::clamp;
 use crate::params::Gains;
 
 /// **Ours**: input ranges `[(x_min, x_max), (x_dot_min, x_dot_max)]` of the six channel
@@ -56,7 +57,7 @@ pub const ARM_QD_RANGE: (f32, f32) = (-3.0, 3.0);
 
 fn clamp_in(x: f32, r: (f32, f32)) -> f32 {
     if x.is_finite() {
-        x.clamp(r.0, r.1)
+        clamp(x, r.0, r.1)
     } else {
         0.5 * (r.0 + r.1)
     }
@@ -232,12 +233,12 @@ impl AdaptiveModel {
         let bound = g.theta_max[m];
         let kf = dt * g.a1[m] * s_delta;
         for (t, w) in tf.iter_mut().zip(&est.w_f) {
-            *t = (*t - kf * w).clamp(-bound, bound);
+            *t = clamp(*t - kf * w, -bound, bound);
         }
         let tg = &mut self.g[m].theta;
         let kg = dt * g.a2[m] * s_delta * gu;
         for (t, w) in tg.iter_mut().zip(&est.w_g) {
-            *t = (*t - kg * w).clamp(g.rho_min, g.rho_max);
+            *t = clamp(*t - kg * w, g.rho_min, g.rho_max);
         }
     }
 
@@ -261,14 +262,14 @@ impl AdaptiveModel {
             let k = dt * g.a7[i] * s_delta[i];
             let bound = g.theta_max_arm;
             for (t, w) in self.f7[i].theta.iter_mut().zip(&est.w_f[i]) {
-                *t = (*t - k * w).clamp(-bound, bound);
+                *t = clamp(*t - k * w, -bound, bound);
             }
             for j in 0..2 {
                 let idx = 2 * i + j;
                 let k = dt * g.a_b[idx] * s_delta[i] * tau[j];
                 let bound = g.b_corr_max;
                 for (t, w) in self.b[idx].theta.iter_mut().zip(&est.w_b[idx]) {
-                    *t = (*t - k * w).clamp(-bound, bound);
+                    *t = clamp(*t - k * w, -bound, bound);
                 }
             }
         }

@@ -24,6 +24,7 @@
 // Index loops over rotors and rows read like the equations; keep them.
 #![allow(clippy::needless_range_loop)]
 
+use crate::math::clamp;
 use crate::params::PhysicalParams;
 use libm::fabsf;
 
@@ -77,7 +78,7 @@ impl RotorAllocator {
     pub fn set_effectiveness(&mut self, e: [f32; 6]) {
         for (d, s) in self.eff.iter_mut().zip(e) {
             *d = if s.is_finite() {
-                s.clamp(0.0, 1.0)
+                clamp(s, 0.0, 1.0)
             } else {
                 0.0
             };
@@ -124,7 +125,7 @@ impl RotorAllocator {
             let mut f = [0.0; 6];
             let cap: f32 = (0..6).map(|i| self.eff[i] * self.f_max).sum();
             if cap > 0.0 {
-                let share = (want[3] / cap).clamp(0.0, 1.0) * self.f_max;
+                let share = clamp(want[3] / cap, 0.0, 1.0) * self.f_max;
                 for i in 0..6 {
                     if active[i] {
                         f[i] = share;
@@ -278,7 +279,7 @@ impl RotorAllocator {
             let Some(y) = solve::<R>(m, t) else {
                 // free rotors no longer span the rows: keep the fixed ones, report not exact
                 for i in 0..6 {
-                    f[i] = fixed[i].unwrap_or(0.0).clamp(0.0, self.f_max);
+                    f[i] = clamp(fixed[i].unwrap_or(0.0), 0.0, self.f_max);
                 }
                 return (f, false);
             };
@@ -311,7 +312,7 @@ impl RotorAllocator {
             match worst {
                 None => {
                     for v in f.iter_mut() {
-                        *v = v.clamp(0.0, self.f_max);
+                        *v = clamp(*v, 0.0, self.f_max);
                     }
                     let ok = f.iter().all(|v| v.is_finite());
                     return (f, ok);
@@ -321,7 +322,7 @@ impl RotorAllocator {
         }
         for v in f.iter_mut() {
             *v = if v.is_finite() {
-                v.clamp(0.0, self.f_max)
+                clamp(*v, 0.0, self.f_max)
             } else {
                 0.0
             };

@@ -31,6 +31,7 @@
 use crate::adaptive::{AdaptiveModel, ArmEstimate, ChannelEstimate};
 use crate::allocation::RotorAllocator;
 use crate::csmc::{arm_torque, desired_acceleration, divide_gain};
+use crate::math::clamp;
 use crate::model::{gravity, inverse2, mul2, Mat2, NominalModel};
 use crate::observer::DisturbanceObserver;
 use crate::signals::{Command, Diagnostics, Measurement, Reference, Status};
@@ -257,7 +258,7 @@ impl Controller {
             [0.0; 2]
         };
         let thrust = if self.last_thrust.is_finite() {
-            self.last_thrust.clamp(0.0, 6.0 * p.f_max)
+            clamp(self.last_thrust, 0.0, 6.0 * p.f_max)
         } else {
             p.total_mass() * p.g
         };
@@ -414,7 +415,7 @@ impl Controller {
         if guarded {
             status.insert(Status::GAIN_GUARDED);
         }
-        u[3] = u4.clamp(0.0, 6.0 * p.f_max);
+        u[3] = clamp(u4, 0.0, 6.0 * p.f_max);
 
         // x, y (m = 5, 6) -> U5, U6 with g = U4/m_T (thrust floored at 10 % of hover)
         nom.set_thrust(&p, u[3].max(0.1 * mt * p.g));

@@ -52,6 +52,7 @@ pub mod allocation;
 pub mod controller;
 pub mod csmc;
 pub mod fuzzy;
+mod math;
 pub mod model;
 pub mod observer;
 pub mod params;

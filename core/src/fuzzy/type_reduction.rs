@@ -87,6 +87,7 @@
 
 use super::rule_base::Firing;
 use super::FuzzyError;
+use crate::math::clamp;
 
 /// Largest rule count of the slice-based entry points ([`TypeReducer::reduce_slice`]).
 pub const MAX_DYN_RULES: usize = 256;
@@ -525,8 +526,8 @@ fn reduce_core(
     // A weighted mean lies within the consequents it averages, and y_l <= y_r; rounding can
     // step an ulp outside (all theta tied, or lower == upper), so hold both exactly.
     let (tmin, tmax) = (s.th[0], s.th[m - 1]);
-    let mut yl = yl.clamp(tmin, tmax);
-    let mut yr = yr.clamp(tmin, tmax);
+    let mut yl = clamp(yl, tmin, tmax);
+    let mut yr = clamp(yr, tmin, tmax);
     if yl > yr {
         let mid = 0.5 * yl + 0.5 * yr;
         yl = mid;
@@ -610,8 +611,10 @@ fn locate(
     passes: &mut u32,
 ) -> usize {
     let m = th.len();
-    let k_lo = th.partition_point(|&t| t < y).clamp(1, m - 1);
-    let k_hi = th.partition_point(|&t| t <= y).clamp(1, m - 1);
+    // Needs M >= 2 (the callers handle M == 1): then `.max(1).min(m - 1)` is `clamp(1, m - 1)`
+    // without its `min <= max` assertion (a panic path in the firmware).
+    let k_lo = th.partition_point(|&t| t < y).max(1).min(m - 1);
+    let k_hi = th.partition_point(|&t| t <= y).max(1).min(m - 1);
     if k_lo == k_hi {
         return k_lo;
     }
@@ -767,7 +770,8 @@ fn ekm_switch(th: &[f32], first: &[f32], second: &[f32], side: Side) -> (usize, 
         Side::Left => m as f32 / 2.4,
         Side::Right => m as f32 / 1.7,
     };
-    let mut k = (libm::roundf(start) as usize).clamp(1, m - 1);
+    // M >= 2 here (see `locate`), so this is `clamp(1, m - 1)` without its panic path.
+    let mut k = (libm::roundf(start) as usize).max(1).min(m - 1);
     // Step 2: a, b with the switch at k.
     let mut a = 0.0f32;
     let mut b = 0.0f32;
