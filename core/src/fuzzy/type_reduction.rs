@@ -389,18 +389,32 @@ struct Scratch<'a> {
 }
 
 /// Stable insertion sort of `perm` by `theta[perm[i]]`; returns the number of moves.
+///
+/// `perm` is a permutation of `0..theta.len()` (every caller keeps it so), and the write
+/// position `j` never exceeds `i < perm.len()`. The accesses go through `get` anyway, so the
+/// firmware has no bounds-check panic here: a rule index out of range would compare as "not
+/// less" (like a NaN), and a write out of range (not reachable) would be skipped.
 fn insertion_sort(perm: &mut [u16], theta: &[f32]) -> u32 {
+    let key = |r: u16| theta.get(r as usize).copied().unwrap_or(f32::NAN);
     let mut moves = 0u32;
     for i in 1..perm.len() {
-        let r = perm[i];
-        let t = theta[r as usize];
+        let Some(&r) = perm.get(i) else { break };
+        let t = key(r);
         let mut j = i;
-        while j > 0 && t < theta[perm[j - 1] as usize] {
-            perm[j] = perm[j - 1];
-            j -= 1;
-            moves = moves.saturating_add(1);
+        while let Some(&prev) = j.checked_sub(1).and_then(|k| perm.get(k)) {
+            if t < key(prev) {
+                if let Some(p) = perm.get_mut(j) {
+                    *p = prev;
+                }
+                j -= 1;
+                moves = moves.saturating_add(1);
+            } else {
+                break;
+            }
         }
-        perm[j] = r;
+        if let Some(p) = perm.get_mut(j) {
+            *p = r;
+        }
     }
     moves
 }
@@ -450,6 +464,12 @@ fn reduce_core(
         || w_l.len() != n
         || w_r.len() != n
         || s.th.len() < n
+        || s.lo.len() < n
+        || s.up.len() < n
+        || s.a.len() < n
+        || s.b.len() < n
+        || s.idx.len() < n
+        || s.pos.len() < n
     {
         return Err(FuzzyError::InvalidSize);
     }
@@ -478,17 +498,32 @@ fn reduce_core(
     let (ft, ff) = (pow2_factor(et), pow2_factor(ef));
     // 3. Sort repair.
     let moves = insertion_sort(perm, theta);
-    // 4. Gather the firing rules in ascending order of theta.
+    // 4. Gather the firing rules in ascending order of theta. No indexing that can panic:
+    // `perm` is a permutation of `0..n` and the scratch arrays hold `n` entries (checked
+    // above), so the `InvalidSize` fallbacks below are not reachable; they keep the firmware
+    // free of bounds-check panics.
     let mut m = 0usize;
+    let mut dst =
+        s.th.iter_mut()
+            .zip(s.lo.iter_mut())
+            .zip(s.up.iter_mut())
+            .zip(s.idx.iter_mut())
+            .zip(s.pos.iter_mut());
     for (p, &r) in perm.iter().enumerate() {
-        let r = r as usize;
-        let u = rescale(upper[r], ef, ff);
+        let ri = r as usize;
+        let (Some(&t), Some(&l), Some(&u)) = (theta.get(ri), lower.get(ri), upper.get(ri)) else {
+            return Err(FuzzyError::InvalidSize);
+        };
+        let u = rescale(u, ef, ff);
         if u > 0.0 {
-            s.th[m] = rescale(theta[r], et, ft);
-            s.lo[m] = rescale(lower[r], ef, ff);
-            s.up[m] = u;
-            s.idx[m] = r as u16;
-            s.pos[m] = p as u16;
+            let Some(((((th, lo), up), idx), pos)) = dst.next() else {
+                return Err(FuzzyError::InvalidSize);
+            };
+            *th = rescale(t, et, ft);
+            *lo = rescale(l, ef, ff);
+            *up = u;
+            *idx = r;
+            *pos = p as u16;
             m += 1;
         }
     }
@@ -496,16 +531,25 @@ fn reduce_core(
         // Unreachable: the largest upper firing rescales to [1/2, 1). Kept as a typed answer.
         return Err(FuzzyError::NoRuleFires);
     }
+    // The first `m` entries of each scratch array (all hold at least `n >= m`).
+    let (Some(th), Some(lo), Some(up), Some(idx), Some(pos), Some(sa), Some(sb)) = (
+        s.th.get(..m),
+        s.lo.get(..m),
+        s.up.get(..m),
+        s.idx.get(..m),
+        s.pos.get(..m),
+        s.a.get_mut(..m),
+        s.b.get_mut(..m),
+    ) else {
+        return Err(FuzzyError::InvalidSize);
+    };
     let (kl, kr, iterations) = if m == 1 {
         (1, 0, 0)
     } else {
-        let th = &s.th[..m];
-        let lo = &s.lo[..m];
-        let up = &s.up[..m];
         match method {
             TypeReducer::Exact => {
-                let kl = exact_switch(th, up, lo, &mut s.a[..m], &mut s.b[..m], Side::Left);
-                let kr = exact_switch(th, lo, up, &mut s.a[..m], &mut s.b[..m], Side::Right);
+                let kl = exact_switch(th, up, lo, sa, sb, Side::Left);
+                let kr = exact_switch(th, lo, up, sa, sb, Side::Right);
                 (kl, kr, 0)
             }
             TypeReducer::KarnikMendel => {
@@ -521,11 +565,13 @@ fn reduce_core(
         }
     };
     // 5. The result from the switch points, one direct pass each.
-    let yl = basis(&s.th[..m], &s.up[..m], &s.lo[..m], &s.idx[..m], kl, w_l);
-    let yr = basis(&s.th[..m], &s.lo[..m], &s.up[..m], &s.idx[..m], kr, w_r);
+    let yl = basis(th, up, lo, idx, kl, w_l)?;
+    let yr = basis(th, lo, up, idx, kr, w_r)?;
     // A weighted mean lies within the consequents it averages, and y_l <= y_r; rounding can
     // step an ulp outside (all theta tied, or lower == upper), so hold both exactly.
-    let (tmin, tmax) = (s.th[0], s.th[m - 1]);
+    let (Some(&tmin), Some(&tmax)) = (th.first(), th.last()) else {
+        return Err(FuzzyError::NoRuleFires); // unreachable: m >= 1
+    };
     let mut yl = clamp(yl, tmin, tmax);
     let mut yr = clamp(yr, tmin, tmax);
     if yl > yr {
@@ -540,13 +586,11 @@ fn reduce_core(
         // Not reachable for checked inputs (every denominator is positive); typed, not NaN.
         return Err(FuzzyError::NonFiniteOutput);
     }
-    // Switch points as positions among all rules (see the module doc).
-    let to_full = |k: usize| {
-        if k < m {
-            s.pos[k] as usize
-        } else {
-            s.pos[m - 1] as usize + 1
-        }
+    // Switch points as positions among all rules (see the module doc); `k <= m` and `m >= 1`,
+    // so the fallback 0 is not reachable.
+    let to_full = |k: usize| match pos.get(k) {
+        Some(&p) => p as usize,
+        None => pos.last().map_or(0, |&p| p as usize + 1),
     };
     let summary = ReductionSummary {
         y_l,
@@ -562,12 +606,15 @@ fn reduce_core(
 /// `(sum_{i<k} first_i th_i + sum_{i>=k} second_i th_i) / (same without th)`, the ratio with
 /// the first `k` sorted rules on `first` and the rest on `second`. Recursive summation.
 #[inline]
+///
+/// Here and in the other helpers `th`, `first`, `second` (and `a`, `b`, `idx`) have the same
+/// length `M`; they are walked together by `zip`, so there is no bounds check to panic.
 fn ratio(th: &[f32], first: &[f32], second: &[f32], k: usize) -> f32 {
     let mut num = 0.0f32;
     let mut den = 0.0f32;
-    for i in 0..th.len() {
-        let f = if i < k { first[i] } else { second[i] };
-        num += f * th[i];
+    for (i, ((&t, &f1), &f2)) in th.iter().zip(first).zip(second).enumerate() {
+        let f = if i < k { f1 } else { f2 };
+        num += f * t;
         den += f;
     }
     num / den
@@ -575,23 +622,33 @@ fn ratio(th: &[f32], first: &[f32], second: &[f32], k: usize) -> f32 {
 
 /// Writes the basis vector of the switch `k` (first `k` on `first`, rest on `second`) into
 /// `w` in rule order (0 for rules that do not fire) and returns `W^T theta`.
-fn basis(th: &[f32], first: &[f32], second: &[f32], idx: &[u16], k: usize, w: &mut [f32]) -> f32 {
+///
+/// Errors: [`FuzzyError::InvalidSize`] if a rule index is outside `w` (not reachable: `idx`
+/// holds rule indices `< N == w.len()`; typed instead of a bounds-check panic).
+fn basis(
+    th: &[f32],
+    first: &[f32],
+    second: &[f32],
+    idx: &[u16],
+    k: usize,
+    w: &mut [f32],
+) -> Result<f32, FuzzyError> {
     for v in w.iter_mut() {
         *v = 0.0;
     }
     let mut num = 0.0f32;
     let mut den = 0.0f32;
-    for i in 0..th.len() {
-        let f = if i < k { first[i] } else { second[i] };
-        num += f * th[i];
+    for (i, ((&t, &f1), &f2)) in th.iter().zip(first).zip(second).enumerate() {
+        let f = if i < k { f1 } else { f2 };
+        num += f * t;
         den += f;
     }
     let inv = 1.0 / den;
-    for i in 0..th.len() {
-        let f = if i < k { first[i] } else { second[i] };
-        w[idx[i] as usize] = f * inv;
+    for (i, ((&f1, &f2), &r)) in first.iter().zip(second).zip(idx).enumerate() {
+        let f = if i < k { f1 } else { f2 };
+        *w.get_mut(r as usize).ok_or(FuzzyError::InvalidSize)? = f * inv;
     }
-    num / den
+    Ok(num / den)
 }
 
 /// `k` in `1..=M-1` with `th[k-1] <= y <= th[k]` (the paper's step 2, 1-based `k`), clamped.
@@ -697,11 +754,17 @@ fn exact_switch(
     // a[i] = sum_{j>=i} second_j th_j, b[i] = sum_{j>=i} second_j.
     let mut sa = 0.0f32;
     let mut sb = 0.0f32;
-    for i in (0..m).rev() {
-        sa += second[i] * th[i];
-        sb += second[i];
-        a[i] = sa;
-        b[i] = sb;
+    for (((&t, &f2), ai), bi) in th
+        .iter()
+        .zip(second)
+        .zip(a.iter_mut())
+        .zip(b.iter_mut())
+        .rev()
+    {
+        sa += f2 * t;
+        sb += f2;
+        *ai = sa;
+        *bi = sb;
     }
     let mut pa = 0.0f32;
     let mut pb = 0.0f32;
@@ -710,10 +773,12 @@ fn exact_switch(
         Side::Left => f32::INFINITY,
         Side::Right => f32::NEG_INFINITY,
     };
-    for k in 1..m {
-        pa += first[k - 1] * th[k - 1];
-        pb += first[k - 1];
-        let y = (pa + a[k]) / (pb + b[k]);
+    // k = 1..M-1: rule k-1 joins the prefix, the suffix starts at k.
+    let suffix = a.iter().zip(b.iter()).skip(1);
+    for (k, ((&t, &f1), (&ak, &bk))) in (1..m).zip(th.iter().zip(first).zip(suffix)) {
+        pa += f1 * t;
+        pb += f1;
+        let y = (pa + ak) / (pb + bk);
         if side.better(y, best) {
             best = y;
             best_k = k;
@@ -729,9 +794,9 @@ fn km_switch(th: &[f32], first: &[f32], second: &[f32], side: Side) -> (usize, u
     // Step 1: mid-point firings.
     let mut num = 0.0f32;
     let mut den = 0.0f32;
-    for i in 0..m {
-        let f = 0.5 * first[i] + 0.5 * second[i];
-        num += f * th[i];
+    for ((&t, &f1), &f2) in th.iter().zip(first).zip(second) {
+        let f = 0.5 * f1 + 0.5 * f2;
+        num += f * t;
         den += f;
     }
     let mut y1 = num / den;
@@ -775,9 +840,9 @@ fn ekm_switch(th: &[f32], first: &[f32], second: &[f32], side: Side) -> (usize, 
     // Step 2: a, b with the switch at k.
     let mut a = 0.0f32;
     let mut b = 0.0f32;
-    for i in 0..m {
-        let f = if i < k { first[i] } else { second[i] };
-        a += f * th[i];
+    for (i, ((&t, &f1), &f2)) in th.iter().zip(first).zip(second).enumerate() {
+        let f = if i < k { f1 } else { f2 };
+        a += f * t;
         b += f;
     }
     let cap = m as u32 + 2;
@@ -793,16 +858,17 @@ fn ekm_switch(th: &[f32], first: &[f32], second: &[f32], side: Side) -> (usize, 
         }
         // Step 5: move the switch from k to k2: rules k..k2 change from `second` to `first`
         // (or back), so only their differences enter the sums.
+        let rules = th.iter().zip(first).zip(second);
         if k2 > k {
-            for i in k..k2 {
-                let d = first[i] - second[i];
-                a += d * th[i];
+            for ((&t, &f1), &f2) in rules.take(k2).skip(k) {
+                let d = f1 - f2;
+                a += d * t;
                 b += d;
             }
         } else {
-            for i in k2..k {
-                let d = first[i] - second[i];
-                a -= d * th[i];
+            for ((&t, &f1), &f2) in rules.take(k).skip(k2) {
+                let d = f1 - f2;
+                a -= d * t;
                 b -= d;
             }
         }
