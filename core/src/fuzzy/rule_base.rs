@@ -193,17 +193,28 @@ fn check_inputs(x: &[f32]) -> Result<(), FuzzyError> {
 /// In-place grid expansion: `out[L] = prod_p (scale * mu[p * mfs + j_p(L)])`, first input most
 /// significant. Processing input `p` turns the `count` products of inputs `0..p` into
 /// `count * mfs` products; writing from the back never overwrites a product still to be read.
+///
+/// Every caller passes `out.len() >= mfs^(mu.len() / mfs)` (`N == MFS^INPUTS` is checked by
+/// [`RuleBase::new`], `grid_size` by [`grid_firing`]). The accesses go through `get` so that
+/// the firmware has no bounds-check panic: a grid larger than `out` (not reachable) stops the
+/// expansion, leaving `out` partly written.
 fn expand(out: &mut [f32], mu: &[f32], mfs: usize, scale: f32) {
-    if out.is_empty() || mfs == 0 {
+    let Some(first) = out.first_mut() else {
+        return;
+    };
+    if mfs == 0 {
         return;
     }
-    out[0] = 1.0;
+    *first = 1.0;
     let mut count = 1usize;
     for row in mu.chunks_exact(mfs) {
         for i in (0..count).rev() {
-            let base = out[i];
-            for j in (0..mfs).rev() {
-                out[i * mfs + j] = base * (scale * row[j]);
+            let Some(&base) = out.get(i) else { return };
+            let Some(block) = out.get_mut(i * mfs..(i + 1) * mfs) else {
+                return;
+            };
+            for (o, &m) in block.iter_mut().zip(row).rev() {
+                *o = base * (scale * m);
             }
         }
         count *= mfs;
