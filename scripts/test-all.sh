@@ -47,7 +47,7 @@ step "mmuav-core builds for the flight MCU (thumbv7em-none-eabihf)"
 cargo build -p mmuav-core --target thumbv7em-none-eabihf --release
 
 step "Rust tests (unit, property, end-to-end), profile ci = release + debug assertions"
-cargo test --workspace --profile ci
+cargo test --workspace --profile ci --no-fail-fast
 
 step "Python client tests (PyIT2FLS oracle, pymavlink, MAVSDK)"
 cargo build --workspace --profile ci --bins
