@@ -55,72 +55,13 @@ pub const MAX_DRAWN_POINTS: usize = 4000;
 /// Columns of `timeseries.csv` that must be present (the rest of the contract is optional).
 pub const REQUIRED_COLUMNS: [&str; 7] = ["t", "x", "y", "z", "phi", "theta", "psi"];
 
-/// Every numeric column of the contract that a figure uses (`status` is not drawn).
-pub const KNOWN_COLUMNS: [&str; 63] = [
-    "t",
-    "x",
-    "y",
-    "z",
-    "phi",
-    "theta",
-    "psi",
-    "x_d",
-    "y_d",
-    "z_d",
-    "psi_d",
-    "phi_d",
-    "theta_d",
-    "q1",
-    "q2",
-    "q1_d",
-    "q2_d",
-    "vx",
-    "vy",
-    "vz",
-    "phi_dot",
-    "theta_dot",
-    "psi_dot",
-    "q1_dot",
-    "q2_dot",
-    "u1",
-    "u2",
-    "u3",
-    "u4",
-    "u5",
-    "u6",
-    "tau1",
-    "tau2",
-    "f1",
-    "f2",
-    "f3",
-    "f4",
-    "f5",
-    "f6",
-    "s_phi",
-    "s_theta",
-    "s_psi",
-    "s_z",
-    "s_x",
-    "s_y",
-    "s_q1",
-    "s_q2",
-    "dhat_1",
-    "dhat_2",
-    "dhat_3",
-    "dhat_4",
-    "dhat_5",
-    "dhat_6",
-    "dhat_71",
-    "dhat_72",
-    "d_1",
-    "d_2",
-    "d_3",
-    "d_4",
-    "d_5",
-    "d_6",
-    "d_71",
-    "d_72",
-];
+/// Every numeric column of the contract that a figure uses: the writer's
+/// [`TIMESERIES_HEADER`](crate::output::TIMESERIES_HEADER) without its last column, `status`,
+/// which is not drawn.
+pub const KNOWN_COLUMNS: &[&str] = match crate::output::TIMESERIES_HEADER.split_last() {
+    Some((_status, numeric)) => numeric,
+    None => &[],
+};
 
 /// Table 6 of the paper, "proposed control method" row: (ISE, IAE, ITAE) for x, y, z.
 const PAPER_TABLE6: [[f64; 3]; 3] = [[0.12, 0.11, 0.012], [1.34, 1.02, 0.12], [10.24, 7.21, 1.32]];
@@ -2178,16 +2119,9 @@ mod tests {
 
     #[test]
     fn known_columns_are_the_writers_header() {
-        let written: Vec<&str> = crate::output::TIMESERIES_HEADER.to_vec();
-        for c in KNOWN_COLUMNS {
-            assert!(written.contains(&c), "{c} is not written by output.rs");
-        }
-        for c in &written {
-            assert!(
-                *c == "status" || KNOWN_COLUMNS.contains(c),
-                "{c} is not read"
-            );
-        }
+        let written = crate::output::TIMESERIES_HEADER;
+        assert_eq!(written.last(), Some(&"status"));
+        assert_eq!(KNOWN_COLUMNS, &written[..written.len() - 1]);
         assert_eq!(
             crate::output::EVENTS_HEADER,
             ["t", "kind", "target", "magnitude", "description"]
