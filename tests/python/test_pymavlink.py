@@ -346,7 +346,10 @@ def test_signing_refuses_unsigned_and_replayed_commands(tmp_path):
         # Disarm (signed), then replay the signed ARM: refused, stays disarmed.
         g.command(MAV_CMD_COMPONENT_ARM_DISARM, 0)
         assert g.ack(MAV_CMD_COMPONENT_ARM_DISARM).result == MAV_RESULT_ACCEPTED
-        time.sleep(1.1)  # refusal reports are limited to one a second
+        # Refusal reports are limited to one a second. Keep reading while waiting: a sleeping
+        # client lets the telemetry fill its socket buffer, and the kernel then drops the
+        # refusal report that this test waits for (seen as a 1-in-5 flake).
+        g.collect(1.1, ["STATUSTEXT"])
         g.m.write(replay)
         msgs = g.collect(1.5, ["COMMAND_ACK", "STATUSTEXT", "HEARTBEAT"])
         assert count(msgs, "COMMAND_ACK") == 0
