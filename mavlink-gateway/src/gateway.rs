@@ -972,7 +972,9 @@ impl Gateway {
                     | S::MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
                     | S::MAV_SYS_STATUS_AHRS
                     | S::MAV_SYS_STATUS_PREARM_CHECK;
-                let mut health = present;
+                // A clear health bit means "has an error". No geofence exists, so it has no
+                // error: MAVProxy reads a clear GEOFENCE health bit as "fence breach".
+                let mut health = present | S::MAV_SYS_STATUS_GEOFENCE;
                 if failed {
                     health.remove(S::MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS);
                 }

@@ -146,7 +146,10 @@ def test_heartbeat_identity_and_stream_rates(gw):
     q1 = sum(1 for _, m in msgs if m.get_type() == "NAMED_VALUE_FLOAT" and m.name == "q1")
     assert 8 <= q1 / window <= 12
     sys_status = [m for _, m in msgs if m.get_type() == "SYS_STATUS"][-1]
-    assert sys_status.onboard_control_sensors_health == sys_status.onboard_control_sensors_present
+    # Healthy = present, plus the (absent) geofence reported without error.
+    assert sys_status.onboard_control_sensors_health == (
+        sys_status.onboard_control_sensors_present | mavutil.mavlink.MAV_SYS_STATUS_GEOFENCE)
+    assert sys_status.onboard_control_sensors_present & mavutil.mavlink.MAV_SYS_STATUS_GEOFENCE == 0
     # On the ground at home: NED z = 0, global altitude = home altitude (488 m).
     lp = [m for _, m in msgs if m.get_type() == "LOCAL_POSITION_NED"][-1]
     gp = [m for _, m in msgs if m.get_type() == "GLOBAL_POSITION_INT"][-1]
