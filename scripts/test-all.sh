@@ -49,7 +49,7 @@ cargo build -p mmuav-core --target thumbv7em-none-eabihf --release
 step "Rust tests (unit, property, end-to-end), profile ci = release + debug assertions"
 cargo test --workspace --profile ci --no-fail-fast
 
-step "Python client tests (PyIT2FLS oracle, pymavlink, MAVSDK)"
+step "Python client tests (PyIT2FLS oracle, pymavlink, MAVSDK, MAVProxy)"
 cargo build --workspace --profile ci --bins
 export MMUAV_BIN_DIR="$root/target/ci"
 "$venv/bin/python" -m pytest tests/python -q

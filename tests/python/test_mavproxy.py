@@ -1,0 +1,149 @@
+"""MAVProxy (PyPI `MAVProxy`, console mode) against the mmuav-gateway SITL binary, driven the way
+a person types into its console: the commands of README.md and docs/mavlink.md go to MAVProxy's
+stdin and its console output is read back.
+
+The gateway runs from $MMUAV_BIN_DIR (default target/ci) on free loopback ports at
+$MMUAV_GW_SPEED (default 5) times real time; MAVProxy runs from the same venv as pytest, in a
+temporary directory (it writes mav.tlog and mav.parm there).
+"""
+
+import os
+import queue
+import re
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+BIN = Path(os.environ.get("MMUAV_BIN_DIR", ROOT / "target" / "ci")) / "mmuav-gateway"
+SPEED = float(os.environ.get("MMUAV_GW_SPEED", "5"))
+MAVPROXY = Path(sys.executable).parent / "mavproxy.py"
+
+
+def free_port():
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+class Console:
+    """A MAVProxy process: `send` types a line, `expect` waits for a line matching a regex."""
+
+    def __init__(self, port, cwd):
+        assert MAVPROXY.exists(), f"{MAVPROXY} missing: pip install MAVProxy"
+        self.proc = subprocess.Popen(
+            [sys.executable, str(MAVPROXY), f"--master=udpin:127.0.0.1:{port}", "--nowait"],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+            text=True, bufsize=1, cwd=cwd)
+        self.lines = queue.Queue()
+        self.seen = []
+        threading.Thread(target=self._read, daemon=True).start()
+
+    def _read(self):
+        for line in self.proc.stdout:
+            self.lines.put(line.rstrip("\n"))
+
+    def send(self, line):
+        self.proc.stdin.write(line + "\n")
+        self.proc.stdin.flush()
+
+    def expect(self, pattern, timeout):
+        """The first match of `pattern` in a line not read yet, within `timeout` s of wall time."""
+        rx = re.compile(pattern)
+        end = time.monotonic() + timeout
+        while True:
+            left = end - time.monotonic()
+            if left <= 0:
+                raise AssertionError(f"no line matching {pattern!r} within {timeout} s; "
+                                     f"console so far:\n" + "\n".join(self.seen[-60:]))
+            try:
+                line = self.lines.get(timeout=min(left, 0.2))
+            except queue.Empty:
+                continue
+            self.seen.append(line)
+            m = rx.search(line)
+            if m:
+                return m
+
+    def close(self):
+        if self.proc.poll() is None:
+            try:
+                self.send("exit")
+                self.proc.wait(timeout=5)
+            except (BrokenPipeError, subprocess.TimeoutExpired):
+                self.proc.kill()
+                self.proc.wait(timeout=5)
+        while not self.lines.empty():
+            self.seen.append(self.lines.get())
+        return "\n".join(self.seen)
+
+
+def param(c, name, until=None, timeout=10):
+    """`param show NAME` until it shows `until` (or once, when None); the value shown last."""
+    end = time.monotonic() + timeout
+    while True:
+        c.send(f"param show {name}")
+        v = float(c.expect(rf"(^|> ){name}\s+(\S+)$", 5).group(2))
+        if until is None or v == until or time.monotonic() > end:
+            return v
+        time.sleep(0.2)
+
+
+@pytest.fixture
+def console(tmp_path):
+    assert BIN.exists(), f"{BIN} missing: cargo build -p mmuav-gateway --profile ci"
+    gcs = free_port()
+    gw = subprocess.Popen(
+        [str(BIN), "sitl", "--speed", str(SPEED), "--gcs", f"udpout:127.0.0.1:{gcs}",
+         "--offboard", f"udpout:127.0.0.1:{free_port()}"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    c = Console(gcs, tmp_path)
+    yield c
+    out = c.close()
+    gw.terminate()
+    try:
+        gw.wait(timeout=5)
+    except subprocess.TimeoutExpired:
+        gw.kill()
+        gw.wait(timeout=5)
+    err = gw.stderr.read()
+    assert "panicked" not in err, err
+    # Nothing in the session read as an alarm: no fence breach from SYS_STATUS health bits.
+    assert "fence breach" not in out, out
+
+
+def test_mavproxy_connects_arms_takes_off_tunes_and_injects_a_fault(console):
+    c = console
+    c.expect(r"Detected vehicle 1:1", 20)
+    c.expect(r"Mode LOITER", 10)  # hold is PX4's AUTO.LOITER, as MAVProxy names it
+
+    c.send("arm throttle")
+    c.expect(r"COMPONENT_ARM_DISARM: ACCEPTED", 10)
+    c.expect(r"(^|> )ARMED$", 10)
+
+    # PX4 reads p7 as AMSL; NaN asks for the default take-off altitude (2.5 m above home).
+    c.send("long MAV_CMD_NAV_TAKEOFF 0 0 0 nan nan nan nan")
+    c.expect(r"NAV_TAKEOFF: ACCEPTED", 10)
+    c.expect(r"Takeoff complete", 30)
+
+    # The parameter list arrives over the PARAM protocol (MAVProxy tries MAVLink FTP first).
+    n = int(c.expect(r"Received (\d+) parameters", 60).group(1))
+    assert n >= 81, n  # every tunable of mmuav-core's params::PARAMS is listed
+    assert param(c, "SMC_K_PHI") == 1.0
+    c.send("param set SMC_K_PHI 2.5")
+    assert param(c, "SMC_K_PHI", until=2.5) == 2.5
+
+    # README's fault injection: rotor 1 at 50 % effectiveness, reported and survived.
+    c.send("long MAV_CMD_INJECT_FAILURE 101 4 1")
+    c.expect(r"INJECT_FAILURE: ACCEPTED", 10)
+    c.expect(r"Failure: motor 1", 10)
+    c.send("status GLOBAL_POSITION_INT")
+    rel = int(c.expect(r"GLOBAL_POSITION_INT \{.*relative_alt : (-?\d+)", 10).group(1))
+    assert 2000 <= rel <= 3000, rel  # mm above home: still at the take-off altitude
