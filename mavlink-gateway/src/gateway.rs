@@ -585,10 +585,25 @@ impl Gateway {
                 if !st.armed {
                     return self.refuse(h, cmd, MAV_RESULT_DENIED, "Takeoff: not armed".into());
                 }
+                // As PX4's navigator: p7 is AMSL; NaN, or anything below the current
+                // altitude plus the minimum clearance, gives that minimum (with a warning for
+                // a requested altitude, e.g. MAVProxy's `takeoff 2`, which means 2 m AMSL).
+                let min_alt = st.position[2] + DEFAULT_TAKEOFF_ALT;
                 let alt = if p[6].is_nan() {
-                    DEFAULT_TAKEOFF_ALT
+                    min_alt
                 } else {
-                    (f64::from(p[6]) - self.cfg.home.alt) as f32
+                    let asked = (f64::from(p[6]) - self.cfg.home.alt) as f32;
+                    if asked < min_alt - 0.1 {
+                        self.text(
+                            MavSeverity::MAV_SEVERITY_WARNING,
+                            format!("Using minimum takeoff altitude: {DEFAULT_TAKEOFF_ALT:.2} m"),
+                        );
+                    }
+                    if asked < min_alt {
+                        min_alt
+                    } else {
+                        asked
+                    }
                 };
                 let t = Target {
                     position: [st.position[0], st.position[1], alt],
@@ -1514,6 +1529,29 @@ mod tests {
         assert_eq!(acks(&out), vec![(to, MavResult::MAV_RESULT_ACCEPTED)]);
         assert!((v.st.target.position[2] - 5.0).abs() < 1e-3);
         assert_eq!(gw.mode(), Mode::Takeoff);
+        // Below the minimum clearance (MAVProxy's `takeoff 2` = 2 m AMSL, 486 m below home):
+        // raised to it with a warning, as PX4 does. Too high: still refused.
+        let out = g.send(&mut gw, &mut v, long(to, [0., 0., 0., nan, nan, nan, 2.0]));
+        assert_eq!(acks(&out), vec![(to, MavResult::MAV_RESULT_ACCEPTED)]);
+        assert!(texts(&out).contains(&"Using minimum takeoff altitude: 2.50 m".to_string()));
+        let z = v.st.position[2] + DEFAULT_TAKEOFF_ALT;
+        assert!((v.st.target.position[2] - z).abs() < 1e-3);
+        let out = g.send(
+            &mut gw,
+            &mut v,
+            long(to, [0., 0., 0., nan, nan, nan, 600.0]),
+        );
+        assert_eq!(acks(&out), vec![(to, MavResult::MAV_RESULT_DENIED)]);
+        assert!(
+            (v.st.target.position[2] - z).abs() < 1e-3,
+            "refused, target kept"
+        );
+        let out = g.send(
+            &mut gw,
+            &mut v,
+            long(to, [0., 0., 0., nan, nan, nan, 493.0]),
+        );
+        assert_eq!(acks(&out), vec![(to, MavResult::MAV_RESULT_ACCEPTED)]);
         v.step();
         let out = g.decode(gw.poll(&mut v, Duration::ZERO));
         assert!(texts(&out).contains(&"Takeoff complete".to_string()));

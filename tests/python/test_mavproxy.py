@@ -128,8 +128,10 @@ def test_mavproxy_connects_arms_takes_off_tunes_and_injects_a_fault(console):
     c.expect(r"COMPONENT_ARM_DISARM: ACCEPTED", 10)
     c.expect(r"(^|> )ARMED$", 10)
 
-    # PX4 reads p7 as AMSL; NaN asks for the default take-off altitude (2.5 m above home).
-    c.send("long MAV_CMD_NAV_TAKEOFF 0 0 0 nan nan nan nan")
+    # MAVProxy's `takeoff 2` puts 2 in p7, which PX4 (and the gateway) read as AMSL: far below
+    # home, so raised to the minimum clearance (2.5 m) with a warning, as PX4 does.
+    c.send("takeoff 2")
+    c.expect(r"Using minimum takeoff altitude: 2.50 m", 10)
     c.expect(r"NAV_TAKEOFF: ACCEPTED", 10)
     c.expect(r"Takeoff complete", 30)
 
