@@ -217,7 +217,8 @@ mod tests {
     }
 
     /// f64 reference of `Fis::eval`: memberships in the exponent (scaled per input, which does
-    /// not change the ratios), firing products, and every switch point enumerated.
+    /// not change the ratios), firing products, and every switch point enumerated (the
+    /// type-reduction tests' brute force).
     fn reference<const I: usize, const N: usize>(fis: &Fis<I, 3, N>, x: &[f32; I]) -> (f64, f64) {
         let sets = fis.rules.sets();
         let mut mu = [[0.0f64; 3]; I];
@@ -237,31 +238,8 @@ mod tests {
             up[l] = (0..I).map(|p| mu[p][js[p]]).product();
             lo[l] = (0..I).map(|p| s * mu[p][js[p]]).product();
         }
-        let mut ix: [usize; N] = core::array::from_fn(|i| i);
-        ix.sort_by(|&a, &b| fis.theta[a].partial_cmp(&fis.theta[b]).unwrap());
-        let (mut yl, mut yr) = (f64::INFINITY, f64::NEG_INFINITY);
-        for k in 0..=N {
-            let (mut nl, mut dl, mut nr, mut dr) = (0.0, 0.0, 0.0, 0.0);
-            for (q, &r) in ix.iter().enumerate() {
-                let t = fis.theta[r] as f64;
-                let (fl, fr) = if q < k {
-                    (up[r], lo[r])
-                } else {
-                    (lo[r], up[r])
-                };
-                nl += fl * t;
-                dl += fl;
-                nr += fr * t;
-                dr += fr;
-            }
-            if dl > 0.0 {
-                yl = yl.min(nl / dl);
-            }
-            if dr > 0.0 {
-                yr = yr.max(nr / dr);
-            }
-        }
-        (yl, yr)
+        let theta = fis.theta.map(f64::from);
+        super::type_reduction::tests::brute(&theta, &lo, &up)
     }
 
     /// The stated bound of `Fis::eval` (see the `Fis::eval` doc): the type-reduction bound plus

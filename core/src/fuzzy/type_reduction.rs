@@ -894,7 +894,7 @@ fn ekm_switch(th: &[f32], first: &[f32], second: &[f32], side: Side) -> (usize, 
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     fn firing<const N: usize>(lo: [f32; N], up: [f32; N]) -> Firing<N> {
@@ -904,17 +904,18 @@ mod tests {
         }
     }
 
-    /// f64 brute force over every switch point: (y_l, y_r).
-    fn brute(theta: &[f32], lo: &[f32], up: &[f32]) -> (f64, f64) {
+    /// f64 brute force over every switch point: (y_l, y_r). Also the reference of the
+    /// `Fis` tests in `fuzzy/mod.rs`, which pass f64 firings.
+    pub(crate) fn brute<T: Copy + Into<f64>>(theta: &[T], lo: &[T], up: &[T]) -> (f64, f64) {
         let n = theta.len();
         let mut ix: Vec<usize> = (0..n).collect();
-        ix.sort_by(|&a, &b| theta[a].partial_cmp(&theta[b]).unwrap());
+        ix.sort_by(|&a, &b| theta[a].into().partial_cmp(&theta[b].into()).unwrap());
         let mut yl = f64::INFINITY;
         let mut yr = f64::NEG_INFINITY;
         for k in 0..=n {
             let (mut nl, mut dl, mut nr, mut dr) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
             for (p, &r) in ix.iter().enumerate() {
-                let (t, l, u) = (theta[r] as f64, lo[r] as f64, up[r] as f64);
+                let (t, l, u): (f64, f64, f64) = (theta[r].into(), lo[r].into(), up[r].into());
                 let (fl, fr) = if p < k { (u, l) } else { (l, u) };
                 nl += fl * t;
                 dl += fl;
