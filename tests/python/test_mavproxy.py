@@ -34,7 +34,8 @@ def free_port():
 
 
 class Console:
-    """A MAVProxy process: `send` types a line, `expect` waits for a line matching a regex."""
+    """A MAVProxy process: `send` types a line, `expect` waits for a console line matching a
+    regex, among the lines printed since the last `send` (or since the start, `anywhere`)."""
 
     def __init__(self, port, cwd):
         assert MAVPROXY.exists(), f"{MAVPROXY} missing: pip install MAVProxy"
@@ -44,33 +45,43 @@ class Console:
             text=True, bufsize=1, cwd=cwd)
         self.lines = queue.Queue()
         self.seen = []
+        self.mark = 0  # index in `seen` of the first line after the last `send`
         threading.Thread(target=self._read, daemon=True).start()
 
     def _read(self):
         for line in self.proc.stdout:
             self.lines.put(line.rstrip("\n"))
 
+    def _drain(self, timeout):
+        try:
+            self.seen.append(self.lines.get(timeout=timeout))
+        except queue.Empty:
+            return
+        while not self.lines.empty():
+            self.seen.append(self.lines.get())
+
     def send(self, line):
+        self._drain(0)
+        self.mark = len(self.seen)
         self.proc.stdin.write(line + "\n")
         self.proc.stdin.flush()
 
-    def expect(self, pattern, timeout):
-        """The first match of `pattern` in a line not read yet, within `timeout` s of wall time."""
+    def expect(self, pattern, timeout, anywhere=False):
+        """The first match of `pattern`, within `timeout` s of wall time."""
         rx = re.compile(pattern)
+        start = 0 if anywhere else self.mark
         end = time.monotonic() + timeout
         while True:
+            for line in self.seen[start:]:
+                m = rx.search(line)
+                if m:
+                    return m
+            start = len(self.seen)
             left = end - time.monotonic()
             if left <= 0:
                 raise AssertionError(f"no line matching {pattern!r} within {timeout} s; "
                                      f"console so far:\n" + "\n".join(self.seen[-60:]))
-            try:
-                line = self.lines.get(timeout=min(left, 0.2))
-            except queue.Empty:
-                continue
-            self.seen.append(line)
-            m = rx.search(line)
-            if m:
-                return m
+            self._drain(min(left, 0.2))
 
     def close(self):
         if self.proc.poll() is None:
@@ -80,8 +91,7 @@ class Console:
             except (BrokenPipeError, subprocess.TimeoutExpired):
                 self.proc.kill()
                 self.proc.wait(timeout=5)
-        while not self.lines.empty():
-            self.seen.append(self.lines.get())
+        self._drain(0)
         return "\n".join(self.seen)
 
 
@@ -115,8 +125,10 @@ def console(tmp_path):
         gw.wait(timeout=5)
     err = gw.stderr.read()
     assert "panicked" not in err, err
-    # Nothing in the session read as an alarm: no fence breach from SYS_STATUS health bits.
+    # Nothing in the session read as an alarm: no fence breach from SYS_STATUS health bits,
+    # no FTP time-out.
     assert "fence breach" not in out, out
+    assert "timed out" not in out, out
 
 
 def test_mavproxy_connects_arms_takes_off_tunes_and_injects_a_fault(console):
@@ -135,8 +147,9 @@ def test_mavproxy_connects_arms_takes_off_tunes_and_injects_a_fault(console):
     c.expect(r"NAV_TAKEOFF: ACCEPTED", 10)
     c.expect(r"Takeoff complete", 30)
 
-    # The parameter list arrives over the PARAM protocol (MAVProxy tries MAVLink FTP first).
-    n = int(c.expect(r"Received (\d+) parameters", 60).group(1))
+    # The parameter list arrives over the PARAM protocol, soon after connecting: MAVProxy tries
+    # MAVLink FTP first and the gateway's NAK sends it there at once (no FTP time-out).
+    n = int(c.expect(r"Received (\d+) parameters", 15, anywhere=True).group(1))
     assert n >= 81, n  # every tunable of mmuav-core's params::PARAMS is listed
     assert param(c, "SMC_K_PHI") == 1.0
     c.send("param set SMC_K_PHI 2.5")
