@@ -7,10 +7,8 @@ $MMUAV_GW_SPEED (default 5) times real time; MAVProxy runs from the same venv as
 temporary directory (it writes mav.tlog and mav.parm there).
 """
 
-import os
 import queue
 import re
-import socket
 import subprocess
 import sys
 import threading
@@ -19,18 +17,9 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
-BIN = Path(os.environ.get("MMUAV_BIN_DIR", ROOT / "target" / "ci")) / "mmuav-gateway"
-SPEED = float(os.environ.get("MMUAV_GW_SPEED", "5"))
+from sitl import Sitl
+
 MAVPROXY = Path(sys.executable).parent / "mavproxy.py"
-
-
-def free_port():
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 class Console:
@@ -108,22 +97,11 @@ def param(c, name, until=None, timeout=10):
 
 @pytest.fixture
 def console(tmp_path):
-    assert BIN.exists(), f"{BIN} missing: cargo build -p mmuav-gateway --profile ci"
-    gcs = free_port()
-    gw = subprocess.Popen(
-        [str(BIN), "sitl", "--speed", str(SPEED), "--gcs", f"udpout:127.0.0.1:{gcs}",
-         "--offboard", f"udpout:127.0.0.1:{free_port()}"],
-        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    c = Console(gcs, tmp_path)
+    sitl = Sitl()
+    c = Console(sitl.gcs_port, tmp_path)
     yield c
     out = c.close()
-    gw.terminate()
-    try:
-        gw.wait(timeout=5)
-    except subprocess.TimeoutExpired:
-        gw.kill()
-        gw.wait(timeout=5)
-    err = gw.stderr.read()
+    err = sitl.stop()
     assert "panicked" not in err, err
     # Nothing in the session read as an alarm: no fence breach from SYS_STATUS health bits,
     # no FTP time-out.

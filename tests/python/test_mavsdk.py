@@ -6,12 +6,8 @@ $MMUAV_GW_SPEED (default 5) times real time, and is stopped (SIGTERM) at the end
 """
 
 import math
-import os
-import socket
-import subprocess
 import threading
 import time
-from pathlib import Path
 
 import pytest
 
@@ -19,35 +15,14 @@ from mavsdk import ComponentType, Configuration, ConnectionResult, Mavsdk
 from mavsdk.plugins.action import Action
 from mavsdk.plugins.telemetry import Telemetry
 
-ROOT = Path(__file__).resolve().parents[2]
-BIN = Path(os.environ.get("MMUAV_BIN_DIR", ROOT / "target" / "ci")) / "mmuav-gateway"
-SPEED = float(os.environ.get("MMUAV_GW_SPEED", "5"))
-
-
-def free_port():
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
+from sitl import SPEED, Sitl
 
 
 @pytest.fixture
 def gateway():
-    assert BIN.exists(), f"{BIN} missing: cargo build -p mmuav-gateway --profile ci"
-    gcs, offboard = free_port(), free_port()
-    proc = subprocess.Popen(
-        [str(BIN), "sitl", "--speed", str(SPEED),
-         "--gcs", f"udpout:127.0.0.1:{gcs}", "--offboard", f"udpout:127.0.0.1:{offboard}"],
-        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    yield offboard
-    proc.terminate()
-    try:
-        proc.wait(timeout=5)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait(timeout=5)
-    err = proc.stderr.read()
+    sitl = Sitl()
+    yield sitl.offboard_port
+    err = sitl.stop()
     assert "panicked" not in err, err
 
 

@@ -8,10 +8,8 @@ Stream rates are wall-clock rates whatever the speed; simulation time is in time
 import os
 import random
 import socket
-import subprocess
 import threading
 import time
-from pathlib import Path
 
 import pytest
 
@@ -19,9 +17,7 @@ os.environ.setdefault("MAVLINK20", "1")
 os.environ.setdefault("MAVLINK_DIALECT", "common")
 from pymavlink import mavutil  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[2]
-BIN = Path(os.environ.get("MMUAV_BIN_DIR", ROOT / "target" / "ci")) / "mmuav-gateway"
-SPEED = float(os.environ.get("MMUAV_GW_SPEED", "5"))
+from sitl import SPEED, Sitl  # noqa: E402
 
 MAV_CMD_COMPONENT_ARM_DISARM = 400
 MAV_CMD_INJECT_FAILURE = 420
@@ -36,42 +32,20 @@ ARMED = 128  # MAV_MODE_FLAG_SAFETY_ARMED
 POSITION_AND_YAW = 0b0000_1001_1111_1000
 
 
-def free_port():
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
-
-
 class Gateway:
     """A running mmuav-gateway with a pymavlink link on its GCS port."""
 
     def __init__(self, *extra):
-        assert BIN.exists(), f"{BIN} missing: cargo build -p mmuav-gateway --profile ci"
-        self.port = free_port()
-        self.offboard_port = free_port()
-        self.proc = subprocess.Popen(
-            [str(BIN), "sitl", "--speed", str(SPEED),
-             "--gcs", f"udpout:127.0.0.1:{self.port}",
-             "--offboard", f"udpout:127.0.0.1:{self.offboard_port}", *extra],
-            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        self.sitl = Sitl(*extra)
         self.m = mavutil.mavlink_connection(
-            f"udpin:127.0.0.1:{self.port}", source_system=255, source_component=190)
+            f"udpin:127.0.0.1:{self.sitl.gcs_port}", source_system=255, source_component=190)
         hb = self.m.wait_heartbeat(timeout=10)
         assert hb is not None, "no HEARTBEAT within 10 s"
         self.heartbeat = hb
 
     def stop(self):
         self.m.close()
-        if self.proc.poll() is None:
-            self.proc.terminate()  # SIGTERM: the gateway stops cleanly
-            try:
-                self.proc.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(timeout=5)
-        return self.proc.stderr.read()
+        return self.sitl.stop()
 
     # -- helpers ---------------------------------------------------------------------------
     def command(self, cmd, *params, target_system=1):
