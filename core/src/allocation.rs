@@ -19,7 +19,12 @@
 //! 4. What could not be delivered is reported in [`Allocation::unallocated`] (`U - A F`).
 //!
 //! Everything is fixed-size and runs a bounded number of operations (at most 3 bisections of
-//! 10 steps of at most 6 redistribution rounds, each a 4x4 solve).
+//! 10 steps of at most 6 redistribution rounds, each a 4x4 solve). The Gram matrix
+//! `A_free A_free^T` of a round depends only on which rotors are free, and the searches meet
+//! the same few sets again and again, so each one is built and eliminated once per allocation
+//! (`GRAM_CACHE` of them kept) and every later round only substitutes: the same bits as
+//! eliminating each time, at about half the cost of a desaturating allocation on a Cortex-M4F
+//! (docs/performance.md).
 
 // Index loops over rotors and rows read like the equations; keep them.
 #![allow(clippy::needless_range_loop)]
@@ -161,8 +166,9 @@ impl RotorAllocator {
     fn prioritized(&self, u: &[f32; 4]) -> [f32; 6] {
         const G1: [usize; 3] = [0, 1, 3];
         const ALL: [usize; 4] = [0, 1, 2, 3];
+        let (mut g1, mut all) = (GramCache::new(), GramCache::new());
         // Phase 1: roll, pitch, thrust.
-        let (mut base, exact) = self.rpi(&G1, &[u[0], u[1], u[3]]);
+        let (mut base, exact) = self.rpi(&G1, &[u[0], u[1], u[3]], &mut g1);
         let mut kept = [u[0], u[1], u[3]];
         if !exact {
             let cap: f32 = (0..6)
@@ -177,16 +183,16 @@ impl RotorAllocator {
             let t_mid = 0.5 * cap;
             // 1a: the largest roll/pitch scale feasible at mid thrust.
             let mut beta = 1.0;
-            let (f_mid, ok_mid) = self.rpi(&G1, &[u[0], u[1], t_mid]);
+            let (f_mid, ok_mid) = self.rpi(&G1, &[u[0], u[1], t_mid], &mut g1);
             let mut best = f_mid;
             if !ok_mid {
-                let (f0, ok0) = self.rpi(&G1, &[0.0, 0.0, t_mid]);
+                let (f0, ok0) = self.rpi(&G1, &[0.0, 0.0, t_mid], &mut g1);
                 best = f0;
                 let (mut lo, mut hi) = (0.0f32, 1.0f32);
                 if ok0 {
                     for _ in 0..BISECTION_STEPS {
                         let mid = 0.5 * (lo + hi);
-                        let (f, ok) = self.rpi(&G1, &[mid * u[0], mid * u[1], t_mid]);
+                        let (f, ok) = self.rpi(&G1, &[mid * u[0], mid * u[1], t_mid], &mut g1);
                         if ok {
                             lo = mid;
                             best = f;
@@ -200,14 +206,14 @@ impl RotorAllocator {
             // 1b: move thrust from mid towards the request as far as roll/pitch allow.
             let (r, p) = (beta * u[0], beta * u[1]);
             let (mut lo, mut hi) = (0.0f32, 1.0f32); // fraction of the way t_mid -> u4
-            let (f_full, ok_full) = self.rpi(&G1, &[r, p, u[3]]);
+            let (f_full, ok_full) = self.rpi(&G1, &[r, p, u[3]], &mut g1);
             if ok_full {
                 best = f_full;
                 lo = 1.0;
             } else {
                 for _ in 0..BISECTION_STEPS {
                     let mid = 0.5 * (lo + hi);
-                    let (f, ok) = self.rpi(&G1, &[r, p, t_mid + mid * (u[3] - t_mid)]);
+                    let (f, ok) = self.rpi(&G1, &[r, p, t_mid + mid * (u[3] - t_mid)], &mut g1);
                     if ok {
                         lo = mid;
                         best = f;
@@ -223,7 +229,7 @@ impl RotorAllocator {
         if u[2] == 0.0 {
             return base;
         }
-        let (f, ok) = self.rpi(&ALL, &[kept[0], kept[1], u[2], kept[2]]);
+        let (f, ok) = self.rpi(&ALL, &[kept[0], kept[1], u[2], kept[2]], &mut all);
         if ok {
             return f;
         }
@@ -231,7 +237,7 @@ impl RotorAllocator {
         let mut best = base;
         for _ in 0..BISECTION_STEPS {
             let mid = 0.5 * (lo + hi);
-            let (f, ok) = self.rpi(&ALL, &[kept[0], kept[1], mid * u[2], kept[2]]);
+            let (f, ok) = self.rpi(&ALL, &[kept[0], kept[1], mid * u[2], kept[2]], &mut all);
             if ok {
                 lo = mid;
                 best = f;
@@ -244,7 +250,14 @@ impl RotorAllocator {
 
     /// Redistributed pseudo-inverse over the rows `rows` of `A diag(e)` for `target`.
     /// Returns the forces (always inside the bounds) and whether they meet `target` exactly.
-    fn rpi<const R: usize>(&self, rows: &[usize; R], target: &[f32; R]) -> ([f32; 6], bool) {
+    /// `cache` keeps the eliminated Gram matrix of each set of free rotors met so far with
+    /// these `rows` (the searches of `prioritized` meet the same few sets again and again).
+    fn rpi<const R: usize>(
+        &self,
+        rows: &[usize; R],
+        target: &[f32; R],
+        cache: &mut GramCache,
+    ) -> ([f32; 6], bool) {
         // fixed[i] = Some(force) for failed rotors and rotors clamped at a bound
         let mut fixed: [Option<f32>; 6] = [None; 6];
         for (i, fx) in fixed.iter_mut().enumerate() {
@@ -264,19 +277,25 @@ impl RotorAllocator {
                 t[k] = target[k] - fixed_part;
             }
             // A_free A_free^T y = t, F_free = A_free^T y
-            let mut m = [[0.0f32; 4]; 4];
-            for a in 0..R {
-                for b in 0..R {
-                    m[a][b] = (0..6)
-                        .filter(|&i| fixed[i].is_none())
-                        .map(|i| {
-                            let ei = self.eff[i];
-                            self.a[rows[a]][i] * ei * self.a[rows[b]][i] * ei
-                        })
-                        .sum();
+            let free = (0..6)
+                .filter(|&i| fixed[i].is_none())
+                .fold(0u8, |mask, i| mask | 1 << i);
+            let gram = cache.get(free, || {
+                let mut m = [[0.0f32; 4]; 4];
+                for a in 0..R {
+                    for b in 0..R {
+                        m[a][b] = (0..6)
+                            .filter(|&i| fixed[i].is_none())
+                            .map(|i| {
+                                let ei = self.eff[i];
+                                self.a[rows[a]][i] * ei * self.a[rows[b]][i] * ei
+                            })
+                            .sum();
+                    }
                 }
-            }
-            let Some(y) = solve::<R>(m, t) else {
+                Eliminated::new::<R>(m)
+            });
+            let Some(y) = gram.solve::<R>(t) else {
                 // free rotors no longer span the rows: keep the fixed ones, report not exact
                 for i in 0..6 {
                     f[i] = clamp(fixed[i].unwrap_or(0.0), 0.0, self.f_max);
@@ -331,39 +350,122 @@ impl RotorAllocator {
     }
 }
 
-/// Solves the `N x N` system in the top-left of `m` by Gaussian elimination with partial
-/// pivoting; `None` when a pivot is below `1e-9` of the largest diagonal (rank deficient).
-fn solve<const N: usize>(mut m: [[f32; 4]; 4], mut b: [f32; 4]) -> Option<[f32; 4]> {
-    let scale = (0..N).map(|i| fabsf(m[i][i])).fold(0.0f32, f32::max);
-    if scale.is_nan() || scale <= 0.0 || scale.is_infinite() {
-        return None;
-    }
-    for col in 0..N {
-        let mut piv = col;
-        for r in col + 1..N {
-            if fabsf(m[r][col]) > fabsf(m[piv][col]) {
-                piv = r;
+/// Gram matrices kept per allocation: one per set of free rotors, replaced round-robin when
+/// full (which costs time, never a different result). Measured on the Cortex-M4F's 300
+/// desaturating demands (`allocation_worst`, max instructions): 4 kept 171 k, 8 104 k, 16 93 k,
+/// none 196 k; each 8 entries cost ~0.6 KB of stack.
+const GRAM_CACHE: usize = 8;
+
+/// The `N x N` system in the top-left of `m` after Gaussian elimination with partial pivoting,
+/// kept so that every right-hand side of one allocation reuses it: the upper triangle is `U`,
+/// the entries below the diagonal hold the row multipliers (swapped with their rows, as in
+/// LAPACK's `getrf`). The same operations as eliminating the matrix and the right-hand side
+/// together, so the same bits.
+#[derive(Debug, Clone, Copy)]
+struct Eliminated {
+    lu: [[f32; 4]; 4],
+    /// Row swapped into place at each column.
+    piv: [u8; 4],
+    /// False when a pivot is below `1e-9` of the largest diagonal (rank deficient).
+    ok: bool,
+}
+
+impl Eliminated {
+    const EMPTY: Eliminated = Eliminated {
+        lu: [[0.0; 4]; 4],
+        piv: [0, 1, 2, 3],
+        ok: false,
+    };
+
+    fn new<const N: usize>(mut m: [[f32; 4]; 4]) -> Eliminated {
+        let mut e = Eliminated::EMPTY;
+        let scale = (0..N).map(|i| fabsf(m[i][i])).fold(0.0f32, f32::max);
+        if scale.is_nan() || scale <= 0.0 || scale.is_infinite() {
+            return e;
+        }
+        for col in 0..N {
+            let mut piv = col;
+            for r in col + 1..N {
+                if fabsf(m[r][col]) > fabsf(m[piv][col]) {
+                    piv = r;
+                }
+            }
+            if fabsf(m[piv][col]) <= 1e-9 * scale {
+                return e;
+            }
+            m.swap(col, piv);
+            e.piv[col] = piv as u8;
+            for r in col + 1..N {
+                let k = m[r][col] / m[col][col];
+                for c in col..N {
+                    m[r][c] -= k * m[col][c];
+                }
+                m[r][col] = k; // eliminated entry: keep the multiplier there
             }
         }
-        if fabsf(m[piv][col]) <= 1e-9 * scale {
+        e.lu = m;
+        e.ok = true;
+        e
+    }
+
+    /// `x` with `M x = b`; `None` when `M` was rank deficient.
+    fn solve<const N: usize>(&self, mut b: [f32; 4]) -> Option<[f32; 4]> {
+        if !self.ok {
             return None;
         }
-        m.swap(col, piv);
-        b.swap(col, piv);
-        for r in col + 1..N {
-            let k = m[r][col] / m[col][col];
-            for c in col..N {
-                m[r][c] -= k * m[col][c];
+        let m = &self.lu;
+        // The row swaps first (later swaps moved the stored multipliers with their rows), then
+        // the multipliers: each row meets the same operations, in the same order, as when the
+        // right-hand side is eliminated alongside the matrix.
+        for col in 0..N {
+            // `min` only restates what `new` guarantees (piv < N), without a bounds check.
+            b.swap(col, usize::from(self.piv[col]).min(N - 1));
+        }
+        for col in 0..N {
+            for r in col + 1..N {
+                b[r] -= m[r][col] * b[col];
             }
-            b[r] -= k * b[col];
+        }
+        let mut x = [0.0f32; 4];
+        for r in (0..N).rev() {
+            let s: f32 = (r + 1..N).map(|c| m[r][c] * x[c]).sum();
+            x[r] = (b[r] - s) / m[r][r];
+        }
+        Some(x)
+    }
+}
+
+/// The [`Eliminated`] Gram matrices of one allocation, by set of free rotors (bit `i` = rotor
+/// `i` free). Starts empty without touching its storage (`heapless::Vec`), so a feasible
+/// allocation, which never reuses an entry, pays almost nothing for it.
+struct GramCache {
+    entries: heapless::Vec<(u8, Eliminated), GRAM_CACHE>,
+    next: usize,
+}
+
+impl GramCache {
+    fn new() -> GramCache {
+        GramCache {
+            entries: heapless::Vec::new(),
+            next: 0,
         }
     }
-    let mut x = [0.0f32; 4];
-    for r in (0..N).rev() {
-        let s: f32 = (r + 1..N).map(|c| m[r][c] * x[c]).sum();
-        x[r] = (b[r] - s) / m[r][r];
+
+    /// The entry for `free`, built by `build` when absent.
+    fn get(&mut self, free: u8, build: impl FnOnce() -> Eliminated) -> Eliminated {
+        if let Some((_, g)) = self.entries.iter().find(|(f, _)| *f == free) {
+            return *g;
+        }
+        let g = build();
+        if let Err(entry) = self.entries.push((free, g)) {
+            // Full: replace round-robin.
+            if let Some(slot) = self.entries.get_mut(self.next % GRAM_CACHE) {
+                *slot = entry;
+            }
+            self.next = (self.next + 1) % GRAM_CACHE;
+        }
+        g
     }
-    Some(x)
 }
 
 #[cfg(test)]
@@ -485,6 +587,40 @@ mod tests {
             }
             // yaw is the axis that suffers; most small yaw requests still fit
             assert!(met > 100, "rotor {failed}: yaw met {met}/300");
+        }
+    }
+
+    /// The Gram cache changes the cost, never the result: a shared cache that fills up and
+    /// evicts gives the same bits as a fresh one for every call.
+    #[test]
+    fn gram_cache_never_changes_a_result() {
+        let mut rng = Rng(0x0bad_cafe_f00d_d00d);
+        for failed in [None, Some(2)] {
+            let mut al = alloc();
+            if let Some(i) = failed {
+                let mut e = [1.0; 6];
+                e[i] = 0.0;
+                al.set_effectiveness(e);
+            }
+            let (mut g1, mut all) = (GramCache::new(), GramCache::new());
+            for _ in 0..3000 {
+                let s = 20.0 * rng.next();
+                let t3 = [
+                    s * (rng.next() - 0.5),
+                    s * (rng.next() - 0.5),
+                    120.0 * rng.next(),
+                ];
+                let t4 = [t3[0], t3[1], 0.3 * s * (rng.next() - 0.5), t3[2]];
+                let shared = al.rpi(&[0, 1, 3], &t3, &mut g1);
+                let fresh = al.rpi(&[0, 1, 3], &t3, &mut GramCache::new());
+                assert_eq!(shared.0.map(f32::to_bits), fresh.0.map(f32::to_bits));
+                assert_eq!(shared.1, fresh.1);
+                let shared = al.rpi(&[0, 1, 2, 3], &t4, &mut all);
+                let fresh = al.rpi(&[0, 1, 2, 3], &t4, &mut GramCache::new());
+                assert_eq!(shared.0.map(f32::to_bits), fresh.0.map(f32::to_bits));
+                assert_eq!(shared.1, fresh.1);
+            }
+            assert!(all.entries.is_full(), "the test must reach eviction");
         }
     }
 
