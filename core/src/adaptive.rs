@@ -156,7 +156,15 @@ impl AdaptiveModel {
             w_g: [0.0; 9],
             ok: true,
         };
-        match self.f[m].eval(&input) {
+        // `f[m]` and `g[m]` share their rule base (built together in `new`, never changed
+        // apart) and their input, so one firing serves both: the same bits as two `eval`s.
+        debug_assert_eq!(self.f[m].rules, self.g[m].rules);
+        let firing = self.f[m].rules.firing_scaled(&input);
+        match firing
+            .as_ref()
+            .map_err(|e| *e)
+            .and_then(|f| self.f[m].eval_firing(f))
+        {
             Ok(red) => {
                 est.f_corr = red.y;
                 est.w_f = red.w;
@@ -164,7 +172,11 @@ impl AdaptiveModel {
             }
             Err(_) => est.ok = false,
         }
-        match self.g[m].eval(&input) {
+        match firing
+            .as_ref()
+            .map_err(|e| *e)
+            .and_then(|f| self.g[m].eval_firing(f))
+        {
             Ok(red) => {
                 est.rho = red.y;
                 est.w_g = red.w;
@@ -191,8 +203,18 @@ impl AdaptiveModel {
             w_b: [[0.0; 9]; 4],
             ok: true,
         };
+        // As in `channel`: the two arm systems share a rule base and an input, and so do the
+        // four input-gain systems; one firing each.
+        debug_assert_eq!(self.f7[0].rules, self.f7[1].rules);
+        debug_assert!(self.b.iter().all(|b| b.rules == self.b[0].rules));
+        let firing4 = self.f7[0].rules.firing_scaled(&x4);
+        let firing2 = self.b[0].rules.firing_scaled(&x2);
         for i in 0..2 {
-            match self.f7[i].eval(&x4) {
+            match firing4
+                .as_ref()
+                .map_err(|e| *e)
+                .and_then(|f| self.f7[i].eval_firing(f))
+            {
                 Ok(red) => {
                     est.f_corr[i] = red.y;
                     est.w_f[i] = red.w;
@@ -202,7 +224,11 @@ impl AdaptiveModel {
             }
         }
         for k in 0..4 {
-            match self.b[k].eval(&x2) {
+            match firing2
+                .as_ref()
+                .map_err(|e| *e)
+                .and_then(|f| self.b[k].eval_firing(f))
+            {
                 Ok(red) => {
                     est.b_corr[k] = red.y;
                     est.w_b[k] = red.w;

@@ -133,7 +133,14 @@ impl<const INPUTS: usize, const MFS: usize, const N: usize> Fis<INPUTS, MFS, N> 
     /// diverged adaptive law); the state is unchanged by an error except the sort order.
     pub fn eval(&mut self, x: &[f32; INPUTS]) -> Result<Reduction<N>, FuzzyError> {
         let f = self.rules.firing_scaled(x)?;
-        self.reducer.reduce(&self.theta, &f, &mut self.order)
+        self.eval_firing(&f)
+    }
+
+    /// [`Self::eval`] with the firing already computed, for systems that share their rule base
+    /// and input (the firing depends on nothing else): `f` must be
+    /// `self.rules.firing_scaled(x)`, and then the result is the same bits as `eval(x)`.
+    pub fn eval_firing(&mut self, f: &Firing<N>) -> Result<Reduction<N>, FuzzyError> {
+        self.reducer.reduce(&self.theta, f, &mut self.order)
     }
 
     /// The sort order of `theta` as of the last evaluation.
@@ -145,6 +152,32 @@ impl<const INPUTS: usize, const MFS: usize, const N: usize> Fis<INPUTS, MFS, N> 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// One firing shared by two systems on the same rule base and input (what the adaptive
+    /// model does) gives the same bits as evaluating each.
+    #[test]
+    fn eval_firing_is_eval_with_a_shared_firing() {
+        let rules = RuleBase::uniform([(-1.0, 1.0), (-2.0, 2.0)], 0.8).unwrap();
+        let theta: [f32; 9] = core::array::from_fn(|i| (i as f32 * 0.37).sin());
+        let (mut a, mut b) = (
+            Fis2x3::new(rules, theta, TypeReducer::Exact).unwrap(),
+            Fis2x3::new(rules, theta, TypeReducer::Exact).unwrap(),
+        );
+        let mut b_theta = theta;
+        b_theta.reverse();
+        b.theta = b_theta;
+        let (mut a2, mut b2) = (a, b);
+        for k in 0..200 {
+            let x = [(k as f32 * 0.13).sin() * 1.5, (k as f32 * 0.07).cos() * 3.0];
+            let f = rules.firing_scaled(&x).unwrap();
+            for (sys, twin) in [(&mut a, &mut a2), (&mut b, &mut b2)] {
+                let shared = sys.eval_firing(&f).unwrap();
+                let alone = twin.eval(&x).unwrap();
+                assert_eq!(shared.y.to_bits(), alone.y.to_bits());
+                assert_eq!(shared.w.map(f32::to_bits), alone.w.map(f32::to_bits));
+            }
+        }
+    }
 
     #[test]
     fn fis_far_from_every_centre_still_answers() {
