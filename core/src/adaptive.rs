@@ -35,7 +35,7 @@
 // Index loops over channels and rules read like (71); keep them.
 #![allow(clippy::needless_range_loop)]
 
-use crate::fuzzy::{Fis2x3, Fis4x3, FuzzyError, RuleBase, TypeReducer};
+use crate::fuzzy::{Firing, Fis, Fis2x3, Fis4x3, FuzzyError, Reduction, RuleBase, TypeReducer};
 use crate::math::clamp;
 use crate::params::Gains;
 
@@ -160,11 +160,7 @@ impl AdaptiveModel {
         // apart) and their input, so one firing serves both: the same bits as two `eval`s.
         debug_assert_eq!(self.f[m].rules, self.g[m].rules);
         let firing = self.f[m].rules.firing_scaled(&input);
-        match firing
-            .as_ref()
-            .map_err(|e| *e)
-            .and_then(|f| self.f[m].eval_firing(f))
-        {
+        match eval_shared(&mut self.f[m], &firing) {
             Ok(red) => {
                 est.f_corr = red.y;
                 est.w_f = red.w;
@@ -172,11 +168,7 @@ impl AdaptiveModel {
             }
             Err(_) => est.ok = false,
         }
-        match firing
-            .as_ref()
-            .map_err(|e| *e)
-            .and_then(|f| self.g[m].eval_firing(f))
-        {
+        match eval_shared(&mut self.g[m], &firing) {
             Ok(red) => {
                 est.rho = red.y;
                 est.w_g = red.w;
@@ -210,11 +202,7 @@ impl AdaptiveModel {
         let firing4 = self.f7[0].rules.firing_scaled(&x4);
         let firing2 = self.b[0].rules.firing_scaled(&x2);
         for i in 0..2 {
-            match firing4
-                .as_ref()
-                .map_err(|e| *e)
-                .and_then(|f| self.f7[i].eval_firing(f))
-            {
+            match eval_shared(&mut self.f7[i], &firing4) {
                 Ok(red) => {
                     est.f_corr[i] = red.y;
                     est.w_f[i] = red.w;
@@ -224,11 +212,7 @@ impl AdaptiveModel {
             }
         }
         for k in 0..4 {
-            match firing2
-                .as_ref()
-                .map_err(|e| *e)
-                .and_then(|f| self.b[k].eval_firing(f))
-            {
+            match eval_shared(&mut self.b[k], &firing2) {
                 Ok(red) => {
                     est.b_corr[k] = red.y;
                     est.w_b[k] = red.w;
@@ -341,6 +325,18 @@ impl AdaptiveModel {
                 .f7
                 .iter()
                 .all(|s| s.theta.iter().all(|t| t.is_finite()))
+    }
+}
+
+/// `fis` at a firing shared with its twins on the same rule base and input: the same bits as
+/// `fis.eval(x)`, and an error of the firing is every twin's error.
+fn eval_shared<const I: usize, const M: usize, const N: usize>(
+    fis: &mut Fis<I, M, N>,
+    firing: &Result<Firing<N>, FuzzyError>,
+) -> Result<Reduction<N>, FuzzyError> {
+    match firing {
+        Ok(f) => fis.eval_firing(f),
+        Err(e) => Err(*e),
     }
 }
 
