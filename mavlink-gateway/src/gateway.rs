@@ -636,11 +636,7 @@ impl Gateway {
                             format!("Using minimum takeoff altitude: {DEFAULT_TAKEOFF_ALT:.2} m"),
                         );
                     }
-                    if asked < min_alt {
-                        min_alt
-                    } else {
-                        asked
-                    }
+                    asked.max(min_alt) // `asked` is not NaN here
                 };
                 let t = Target {
                     position: [st.position[0], st.position[1], alt],
