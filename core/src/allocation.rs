@@ -15,11 +15,19 @@
 //!    headroom): roll, pitch and thrust are allocated first, without yaw. If they cannot all be
 //!    met, thrust is moved towards the middle of the rotor range (bisection) to keep roll/pitch,
 //!    and if that is not enough roll/pitch are scaled down together (direction kept). Yaw is
-//!    added last with whatever headroom is left, scaled down as needed.
-//! 4. What could not be delivered is reported in [`Allocation::unallocated`] (`U - A F`).
+//!    added last with whatever headroom is left.
+//! 4. **Nearest yaw** when the requested yaw is out of reach with roll, pitch and thrust kept
+//!    (too large, or of a sign the remaining rotors cannot give: with rotor 1 failed and no
+//!    roll/pitch torque `U3 = -3 c_v F4 <= 0`): the reachable yaw torques form an interval
+//!    `[U3_lo, U3_hi]`, the two ends found exactly as the linear programme
+//!    `min / max U3 s.t. A_(1,2,4) diag(e) F = [U1, U2, U4], 0 <= F <= F_max` (its vertices
+//!    visited), and yaw is allocated at `clamp(U3, U3_lo, U3_hi)`: the least `|yaw error|` with
+//!    the higher priorities untouched.
+//! 5. What could not be delivered is reported in [`Allocation::unallocated`] (`U - A F`).
 //!
-//! Everything is fixed-size and runs a bounded number of operations (at most 3 bisections of
-//! 10 steps of at most 6 redistribution rounds, each a 4x4 solve). The Gram matrix
+//! Everything is fixed-size and runs a bounded number of operations (at most 2 bisections of
+//! 10 steps of at most 6 redistribution rounds, each a 4x4 solve, and in 4 one visit of at
+//! most 160 vertices). The Gram matrix
 //! `A_free A_free^T` of a round depends only on which rotors are free, and the searches meet
 //! the same few sets again and again, so each one is built and eliminated once per allocation
 //! (`GRAM_CACHE` of them kept) and every later round only substitutes: the same bits as
@@ -35,6 +43,33 @@ use libm::fabsf;
 
 /// Bisection steps of the desaturation searches (resolution `2^-10` of the searched range).
 const BISECTION_STEPS: usize = 10;
+
+/// A yaw torque within this of the request counts as met (N m; the `saturated` tolerance of
+/// [`RotorAllocator::allocate`] at a zero request).
+const YAW_TOL: f32 = 1e-4;
+
+/// The inverse of the 3x3 matrix with columns `c` (by its adjugate), `None` when it is
+/// singular or ill-conditioned (determinant below `1e-6` of the product of the column norms).
+fn inverse3(c: [[f32; 3]; 3]) -> Option<[[f32; 3]; 3]> {
+    // m[r][k] = c[k][r]
+    let m = |r: usize, k: usize| c[k][r];
+    let cof = |r: usize, k: usize| {
+        let (r1, r2) = ((r + 1) % 3, (r + 2) % 3);
+        let (k1, k2) = ((k + 1) % 3, (k + 2) % 3);
+        m(r1, k1) * m(r2, k2) - m(r1, k2) * m(r2, k1)
+    };
+    let det = m(0, 0) * cof(0, 0) + m(0, 1) * cof(0, 1) + m(0, 2) * cof(0, 2);
+    let norm = |v: [f32; 3]| libm::sqrtf(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+    let scale = norm(c[0]) * norm(c[1]) * norm(c[2]);
+    let regular = fabsf(det) > 1e-6 * scale; // false for NaN too
+    if !regular {
+        return None;
+    }
+    // inv[k][r] = cof(r, k) / det
+    Some(core::array::from_fn(|k| {
+        core::array::from_fn(|r| cof(r, k) / det)
+    }))
+}
 
 /// The result of one allocation.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -226,26 +261,126 @@ impl RotorAllocator {
             base = best;
         }
         // Phase 2: yaw with what is left.
-        if u[2] == 0.0 {
+        if u[2] == 0.0 && fabsf(self.row(2, &base)) <= YAW_TOL {
             return base;
         }
         let (f, ok) = self.rpi(&ALL, &[kept[0], kept[1], u[2], kept[2]], &mut all);
         if ok {
             return f;
         }
-        let (mut lo, mut hi) = (0.0f32, 1.0f32);
-        let mut best = base;
-        for _ in 0..BISECTION_STEPS {
-            let mid = 0.5 * (lo + hi);
-            let (f, ok) = self.rpi(&ALL, &[kept[0], kept[1], mid * u[2], kept[2]], &mut all);
-            if ok {
-                lo = mid;
-                best = f;
-            } else {
-                hi = mid;
+        // 2b (module doc, 4): the requested yaw is out of reach with roll, pitch and thrust kept (too large, or
+        // of a sign the remaining rotors cannot give): the nearest reachable yaw instead.
+        // `base` is itself a reachable point (the phase-1 solution), so the range holds it.
+        let (mut f_lo, mut f_hi) = self.yaw_extremes(&kept).unwrap_or((base, base));
+        let y_base = self.row(2, &base);
+        if y_base < self.row(2, &f_lo) {
+            f_lo = base;
+        }
+        if y_base > self.row(2, &f_hi) {
+            f_hi = base;
+        }
+        let (y_lo, y_hi) = (self.row(2, &f_lo), self.row(2, &f_hi));
+        let y = clamp(u[2], y_lo, y_hi);
+        let (f, ok) = self.rpi(&ALL, &[kept[0], kept[1], y, kept[2]], &mut all);
+        if ok {
+            return f;
+        }
+        // The redistribution found no bounded solution for `y` although one exists: the point
+        // of the segment between the two extremes with that yaw (the feasible set is convex).
+        let s = if y_hi > y_lo {
+            (y - y_lo) / (y_hi - y_lo)
+        } else {
+            0.0
+        };
+        core::array::from_fn(|i| clamp(f_lo[i] + s * (f_hi[i] - f_lo[i]), 0.0, self.f_max))
+    }
+
+    /// Row `r` of the forward map (6) with the current effectiveness, applied to `f`.
+    fn row(&self, r: usize, f: &[f32; 6]) -> f32 {
+        (0..6).map(|i| self.a[r][i] * self.eff[i] * f[i]).sum()
+    }
+
+    /// The forces of least and of greatest yaw torque `U3` among those that give exactly
+    /// `k = [U1, U2, U4]` inside the bounds `[0, F_max]` (failed rotors at 0); `None` when no
+    /// force does.
+    ///
+    /// This is the linear programme `min / max U3(F)` subject to `A_(1,2,4) diag(e) F = k`,
+    /// `0 <= F <= F_max`, solved exactly by visiting its vertices: a vertex has three basic
+    /// rotors whose forces solve the 3x3 system, the others at a bound. At most
+    /// `C(6,3) * 2^3 = 160` candidates, each a 3x3 product with the basis inverse (one inverse
+    /// per basis). Only the fallback of phase 2 calls it.
+    fn yaw_extremes(&self, k: &[f32; 3]) -> Option<([f32; 6], [f32; 6])> {
+        const ROWS: [usize; 3] = [0, 1, 3];
+        let slack = 1e-5 * self.f_max;
+        let col = |i: usize| ROWS.map(|r| self.a[r][i] * self.eff[i]);
+        let mut best: Option<(f32, [f32; 6], f32, [f32; 6])> = None;
+        for b0 in 0..6 {
+            for b1 in b0 + 1..6 {
+                for b2 in b1 + 1..6 {
+                    let basis = [b0, b1, b2];
+                    if basis.iter().any(|&i| self.eff[i] <= 0.0) {
+                        continue;
+                    }
+                    let Some(inv) = inverse3([col(b0), col(b1), col(b2)]) else {
+                        continue;
+                    };
+                    let others: [usize; 3] = {
+                        let mut o = [0usize; 3];
+                        let mut n = 0;
+                        for i in 0..6 {
+                            if !basis.contains(&i) {
+                                o[n] = i;
+                                n += 1;
+                            }
+                        }
+                        o
+                    };
+                    for bounds in 0u8..8 {
+                        let mut f = [0.0f32; 6];
+                        let mut skip = false;
+                        for (j, &i) in others.iter().enumerate() {
+                            if bounds & (1 << j) != 0 {
+                                if self.eff[i] <= 0.0 {
+                                    skip = true; // a failed rotor stays at 0
+                                }
+                                f[i] = self.f_max;
+                            }
+                        }
+                        if skip {
+                            continue;
+                        }
+                        let mut t = *k;
+                        for &i in &others {
+                            let c = col(i);
+                            for r in 0..3 {
+                                t[r] -= c[r] * f[i];
+                            }
+                        }
+                        let mut inside = true;
+                        for (j, &i) in basis.iter().enumerate() {
+                            let v = inv[j][0] * t[0] + inv[j][1] * t[1] + inv[j][2] * t[2];
+                            if !(v >= -slack && v <= self.f_max + slack) {
+                                inside = false;
+                            }
+                            f[i] = clamp(v, 0.0, self.f_max);
+                        }
+                        if !inside {
+                            continue;
+                        }
+                        let y = self.row(2, &f);
+                        best = Some(match best {
+                            None => (y, f, y, f),
+                            Some((lo, f_lo, hi, f_hi)) => {
+                                let (lo, f_lo) = if y < lo { (y, f) } else { (lo, f_lo) };
+                                let (hi, f_hi) = if y > hi { (y, f) } else { (hi, f_hi) };
+                                (lo, f_lo, hi, f_hi)
+                            }
+                        });
+                    }
+                }
             }
         }
-        best
+        best.map(|(_, f_lo, _, f_hi)| (f_lo, f_hi))
     }
 
     /// Redistributed pseudo-inverse over the rows `rows` of `A diag(e)` for `target`.
@@ -621,6 +756,105 @@ mod tests {
                 assert_eq!(shared.1, fresh.1);
             }
             assert!(all.entries.is_full(), "the test must reach eviction");
+        }
+    }
+
+    /// Issue 10's case: rotor 1 failed, hover thrust (3.62 kg), a positive yaw request. Positive
+    /// yaw is out of reach without roll/pitch torque (`U3 = -3 c_v F4`), so the nearest yaw is
+    /// zero, with rotor 4 at zero: `[0, 8.88, 8.88, 0, 8.88, 8.88]` N, not the phase-1
+    /// `[0, 9.86, 5.92, 3.95, 5.92, 9.86]` N that gives `U3 = -0.71 N m`.
+    #[test]
+    fn rotor_1_failed_wrong_sign_yaw_gets_zero_yaw() {
+        let mut al = alloc();
+        al.set_effectiveness([0.0, 1.0, 1.0, 1.0, 1.0, 1.0]);
+        let t = PhysicalParams::default().total_mass() * 9.81;
+        for yaw in [0.05, 0.3, 2.0, 0.0] {
+            let a = al.allocate(&[0.0, 0.0, yaw, t]);
+            assert!(fabsf(a.achieved[2]) < 1e-4, "yaw {yaw}: {a:?}");
+            assert!(close(a.achieved[0], 0.0, 1.0), "{a:?}");
+            assert!(close(a.achieved[1], 0.0, 1.0), "{a:?}");
+            assert!(close(a.achieved[3], t, t), "{a:?}");
+            let want = [0.0, t / 4.0, t / 4.0, 0.0, t / 4.0, t / 4.0];
+            for (f, w) in a.forces.iter().zip(want) {
+                assert!(fabsf(f - w) < 1e-3, "yaw {yaw}: {a:?}");
+            }
+            assert!(fabsf(a.forces[1] - 8.88) < 0.01, "{a:?}");
+            assert_eq!(a.saturated, yaw != 0.0);
+        }
+        // the feasible sign is still met exactly
+        let a = al.allocate(&[0.0, 0.0, -0.3, t]);
+        assert!(close(a.achieved[2], -0.3, 1.0) && !a.saturated, "{a:?}");
+    }
+
+    /// Plain saturation, all rotors healthy, no roll/pitch: `U3 = c_v (2 S_odd - U4)` with
+    /// `S_odd = F1 + F3 + F5 <= min(U4, 3 F_max)`, so the reachable yaw is exactly
+    /// `+-c_v (2 min(U4, 3 F_max) - U4)`; a larger request gets that, with its own sign.
+    #[test]
+    fn saturated_yaw_gets_the_largest_reachable_yaw() {
+        let al = alloc();
+        let p = PhysicalParams::default();
+        for t in [20.0f32, 36.0, 44.0, 60.0, 80.0] {
+            let y_max = p.c_v * (2.0 * t.min(3.0 * p.f_max) - t);
+            for sign in [1.0f32, -1.0] {
+                let a = al.allocate(&[0.0, 0.0, sign * 10.0, t]);
+                assert!(a.saturated);
+                assert!(fabsf(a.achieved[2] - sign * y_max) < 1e-4, "T {t}: {a:?}");
+                assert!(close(a.achieved[0], 0.0, 1.0), "{a:?}");
+                assert!(close(a.achieved[1], 0.0, 1.0), "{a:?}");
+                assert!(close(a.achieved[3], t, t), "{a:?}");
+            }
+        }
+    }
+
+    /// Whatever is requested, no force inside the bounds that gives the same roll, pitch and
+    /// thrust comes closer to the requested yaw: every random force vector (many entries at a
+    /// bound, so near the vertices) is a witness the allocator must match or beat.
+    #[test]
+    fn no_feasible_force_comes_closer_to_the_requested_yaw() {
+        let mut rng = Rng(0x5eed_0f0a_1100_0001);
+        for failed in [None, Some(0), Some(3), Some(4)] {
+            let mut al = alloc();
+            let mut e = [1.0; 6];
+            if let Some(i) = failed {
+                e[i] = 0.0;
+            }
+            al.set_effectiveness(e);
+            let mut checked = 0;
+            for _ in 0..2000 {
+                let f: [f32; 6] = core::array::from_fn(|i| {
+                    let x = rng.next();
+                    if e[i] == 0.0 || x < 0.2 {
+                        0.0
+                    } else if x > 0.8 {
+                        15.0
+                    } else {
+                        15.0 * rng.next()
+                    }
+                });
+                let w = al.forward(&f);
+                let yaw = w[2] + 3.0 * (rng.next() - 0.5);
+                let a = al.allocate(&[w[0], w[1], yaw, w[3]]);
+                // The witness only bounds the yaw when phase 1 kept roll, pitch and thrust (the
+                // redistribution misses a few bounded solutions that exist at the bounds'
+                // corners; that is phase 1's, not this test's, concern).
+                if ![0, 1, 3]
+                    .into_iter()
+                    .all(|r| close(a.achieved[r], w[r], fabsf(w[r])))
+                {
+                    continue;
+                }
+                checked += 1;
+                assert!(
+                    fabsf(a.achieved[2] - yaw) <= fabsf(w[2] - yaw) + 2e-4,
+                    "rotor {failed:?} out, yaw {yaw}: witness {f:?} gives {}, got {a:?}",
+                    w[2]
+                );
+                assert!(a.forces.iter().all(|&v| (0.0..=15.0).contains(&v)));
+            }
+            assert!(
+                checked > 1800,
+                "rotor {failed:?} out: {checked}/2000 checked"
+            );
         }
     }
 
