@@ -58,4 +58,5 @@ pub mod observer;
 pub mod params;
 pub mod signals;
 pub mod sliding;
+pub mod variant;
 pub mod virtual_control;

@@ -1,0 +1,450 @@
+//! One regular control step, channel by channel, in the order of the cascade (23)/(27):
+//!
+//! 1. [`Controller::estimates`]: fuzzy estimates (63)-(64) and observer estimates (88)-(89).
+//! 2. [`Controller::altitude_law`]: `z` (m = 4) gives the thrust `U4`.
+//! 3. [`Controller::horizontal_law`]: `x`, `y` (m = 5, 6) with `g_5 = g_6 = U4/m_T` give the
+//!    virtual controls `U5, U6`, turned into `phi_d, theta_d` by (22) with the tilt limit and
+//!    the command filter.
+//! 4. [`Controller::attitude_law`]: roll, pitch, yaw (m = 1, 2, 3) give `U1..U3`.
+//! 5. [`Controller::arm_law`]: the joints (channel 7) give `tau`.
+//! 6. Allocation, then [`Controller::update_estimators`]: observer (88)-(89) and adaptive laws
+//!    (71) with the inputs that were actually delivered.
+//!
+//! Every scalar channel has the law shape (37)/(70)/(94) ([`Controller::bracket`]).
+
+use super::{neutral_channel, Controller};
+use crate::adaptive::{ArmEstimate, ChannelEstimate};
+use crate::allocation::Allocation;
+use crate::csmc::{arm_torque, desired_acceleration, divide_gain};
+use crate::math::clamp;
+use crate::model::{inverse2, mul2, Mat2, NominalModel};
+use crate::signals::{Command, Diagnostics, Measurement, Reference, Status};
+use crate::sliding::{boundary_distance, wrap_angle, SlidingState, SlidingSurface};
+use crate::virtual_control::{attitude_from_virtual, virtual_from_attitude};
+
+/// The law of one scalar channel at one step.
+#[derive(Debug, Clone, Copy, Default)]
+struct ChannelLaw {
+    /// Errors and sliding variable (28)-(31).
+    s: SlidingState,
+    /// `F_hat_m`: nominal drift plus the fuzzy correction.
+    f_hat: f32,
+    /// `g_hat_m`: nominal input gain times the learnt ratio.
+    g_hat: f32,
+    /// The channel input `U_m` (after the tilt limit for `U5, U6`).
+    u: f32,
+}
+
+/// The estimates every law reads, computed once per step.
+struct Estimates {
+    /// Fuzzy estimates of the six channels (neutral when the variant has none).
+    ch: [ChannelEstimate; 6],
+    /// Observer estimates `alpha_hat_1..6` (0 without observer).
+    alpha: [f32; 6],
+    /// Observer estimates of the arm (0 without observer).
+    alpha_arm: [f32; 2],
+}
+
+/// The attitude references the x/y loops produce: `(value, rate, acceleration)` of `phi_d`
+/// and `theta_d` after the command filter.
+type AttitudeRef = [(f32, f32, f32); 2];
+
+/// The arm law (channel 7) at one step.
+struct ArmLaw {
+    /// The fuzzy estimates (when the variant has them).
+    est: Option<ArmEstimate>,
+    /// Errors and sliding variables of the two joints.
+    s: [SlidingState; 2],
+    /// `F_hat_7`.
+    f_hat: [f32; 2],
+    /// `B_hat = M^-1` estimate.
+    b_hat: Mat2,
+    /// The joint torques.
+    tau: [f32; 2],
+}
+
+impl Controller {
+    /// The regular step (inputs already checked): the channels in cascade order, allocation,
+    /// estimator updates.
+    pub(super) fn regular_step(
+        &mut self,
+        dt: f32,
+        m: &Measurement,
+        r: &Reference,
+        mut status: Status,
+    ) -> Command {
+        let p = self.cfg.physical;
+        let mt = p.total_mass();
+        let mut nom = NominalModel::at(&p, m, self.tau_prev);
+        let est = self.estimates(dt, m, &mut status);
+
+        let z = self.altitude_law(&nom, &est, m, r, &mut status);
+        // x, y use g = U4/m_T with the thrust floored at 10 % of hover
+        nom.set_thrust(&p, z.u.max(0.1 * mt * p.g));
+        let (xy, att_ref) = self.horizontal_law(dt, &nom, &est, m, r, &mut status);
+        let att = self.attitude_law(&nom, &est, m, r, &att_ref, &mut status);
+        let arm = self.arm_law(&nom, &est, m, r, &mut status);
+        let laws = [att[0], att[1], att[2], z, xy[0], xy[1]];
+
+        let a = self
+            .alloc
+            .allocate(&[laws[0].u, laws[1].u, laws[2].u, laws[3].u]);
+        if a.saturated {
+            status.insert(Status::ALLOCATION_SATURATED);
+        }
+        self.update_estimators(dt, m, &nom, &est, &laws, &arm, &a);
+
+        Command {
+            u: a.achieved,
+            u_virtual: [laws[4].u, laws[5].u],
+            tau: arm.tau,
+            rotor_forces: a.forces,
+            attitude_ref: [att_ref[0].0, att_ref[1].0],
+            status,
+            diag: Diagnostics {
+                sliding: [
+                    laws[0].s.s,
+                    laws[1].s.s,
+                    laws[2].s.s,
+                    laws[3].s.s,
+                    laws[4].s.s,
+                    laws[5].s.s,
+                    arm.s[0].s,
+                    arm.s[1].s,
+                ],
+                disturbance_estimate: [
+                    est.alpha[0],
+                    est.alpha[1],
+                    est.alpha[2],
+                    est.alpha[3],
+                    est.alpha[4],
+                    est.alpha[5],
+                    est.alpha_arm[0],
+                    est.alpha_arm[1],
+                ],
+                g_hat: core::array::from_fn(|i| laws[i].g_hat),
+                unallocated: a.unallocated,
+            },
+        }
+    }
+
+    /// Fuzzy estimates (63)-(64) of the six channels and observer estimates (88)-(89), as the
+    /// variant needs.
+    fn estimates(&mut self, dt: f32, m: &Measurement, status: &mut Status) -> Estimates {
+        let g = &self.cfg.gains;
+        let pos = channel_positions(m);
+        let vel = channel_velocities(m);
+        let mut ch = [neutral_channel(); 6];
+        if self.variant.uses_fuzzy() {
+            for (i, e) in ch.iter_mut().enumerate() {
+                *e = self.fuzzy.channel(i, pos[i], vel[i]);
+                if !e.ok {
+                    status.insert(Status::FUZZY_DEGENERATE);
+                }
+            }
+        }
+        let (alpha, alpha_arm) = if self.variant.uses_observer() {
+            (
+                self.obs.estimate(dt, &g.kappa, &vel),
+                self.obs_arm.estimate(dt, &g.kappa_arm, &m.joint_rate),
+            )
+        } else {
+            ([0.0; 6], [0.0; 2])
+        };
+        Estimates {
+            ch,
+            alpha,
+            alpha_arm,
+        }
+    }
+
+    /// Channel `i`'s `F_hat`, `g_hat` and the bracket of (37)/(70)/(94),
+    /// `x_d_ddot + lambda e_dot - F_hat - alpha_hat + k sw(s)`, for reference acceleration
+    /// `acc_ref`.
+    fn bracket(
+        &self,
+        i: usize,
+        nom: &NominalModel,
+        est: &Estimates,
+        s: &SlidingState,
+        acc_ref: f32,
+    ) -> (f32, f32, f32) {
+        let g = &self.cfg.gains;
+        let f_hat = nom.f[i] + est.ch[i].f_corr;
+        let g_hat = nom.g[i] * est.ch[i].rho;
+        let v = desired_acceleration(
+            acc_ref,
+            g.lambda[i],
+            s,
+            f_hat,
+            est.alpha[i],
+            g.k[i],
+            g.switching,
+            g.boundary[i],
+        );
+        (f_hat, g_hat, v)
+    }
+
+    fn surface(&self, i: usize) -> SlidingSurface {
+        SlidingSurface {
+            lambda: self.cfg.gains.lambda[i],
+        }
+    }
+
+    /// Altitude (m = 4): the thrust `U4 = v_4 / g_hat_4`, the gain floored at 30 % of
+    /// `rho_min / m_T`, the thrust clamped to `[0, 6 F_max]`.
+    fn altitude_law(
+        &self,
+        nom: &NominalModel,
+        est: &Estimates,
+        m: &Measurement,
+        r: &Reference,
+        status: &mut Status,
+    ) -> ChannelLaw {
+        let p = &self.cfg.physical;
+        let g = &self.cfg.gains;
+        let s = self
+            .surface(3)
+            .eval(m.position[2], m.velocity[2], r.position[2], r.velocity[2]);
+        let (f_hat, g_hat, v) = self.bracket(3, nom, est, &s, r.acceleration[2]);
+        let (u4, guarded) = divide_gain(v, g_hat, 0.3 * g.rho_min / p.total_mass());
+        if guarded {
+            status.insert(Status::GAIN_GUARDED);
+        }
+        ChannelLaw {
+            s,
+            f_hat,
+            g_hat,
+            u: clamp(u4, 0.0, 6.0 * p.f_max),
+        }
+    }
+
+    /// x, y (m = 5, 6): the virtual controls `U5, U6` with `g = U4/m_T` (already in `nom`),
+    /// the tilt limit and (22), then the command filters give the attitude references.
+    fn horizontal_law(
+        &mut self,
+        dt: f32,
+        nom: &NominalModel,
+        est: &Estimates,
+        m: &Measurement,
+        r: &Reference,
+        status: &mut Status,
+    ) -> ([ChannelLaw; 2], AttitudeRef) {
+        let g = self.cfg.gains;
+        let mut laws = [ChannelLaw::default(); 2];
+        for (law, (i, axis)) in laws.iter_mut().zip([(4usize, 0usize), (5, 1)]) {
+            let s = self.surface(i).eval(
+                m.position[axis],
+                m.velocity[axis],
+                r.position[axis],
+                r.velocity[axis],
+            );
+            let (f_hat, g_hat, v) = self.bracket(i, nom, est, &s, r.acceleration[axis]);
+            *law = ChannelLaw {
+                s,
+                f_hat,
+                g_hat,
+                u: divide_gain(v, g_hat, 1e-3).0,
+            };
+        }
+        let tilt = attitude_from_virtual(laws[0].u, laws[1].u, m.attitude[2], g.tilt_max);
+        if tilt.limited {
+            status.insert(Status::TILT_LIMITED);
+        }
+        laws[0].u = tilt.u_virtual[0];
+        laws[1].u = tilt.u_virtual[1];
+        let att_ref = [
+            self.filters[0].step(dt, tilt.attitude[0], g.filter_omega, g.filter_zeta),
+            self.filters[1].step(dt, tilt.attitude[1], g.filter_omega, g.filter_zeta),
+        ];
+        (laws, att_ref)
+    }
+
+    /// Roll, pitch, yaw (m = 1, 2, 3): `U_m = v_m / g_hat_m`, the gain floored at
+    /// `0.5 rho_min |g_m|`; roll and pitch track the filtered references, yaw's error is
+    /// wrapped.
+    fn attitude_law(
+        &self,
+        nom: &NominalModel,
+        est: &Estimates,
+        m: &Measurement,
+        r: &Reference,
+        att_ref: &AttitudeRef,
+        status: &mut Status,
+    ) -> [ChannelLaw; 3] {
+        let g = &self.cfg.gains;
+        let [phi, theta, psi] = m.attitude;
+        let [dphi, dtheta, dpsi] = m.attitude_rate;
+        let [(phi_d, dphi_d, ddphi_d), (theta_d, dtheta_d, ddtheta_d)] = *att_ref;
+        let s = [
+            self.surface(0).eval(phi, dphi, phi_d, dphi_d),
+            self.surface(1).eval(theta, dtheta, theta_d, dtheta_d),
+            self.surface(2)
+                .eval_error(wrap_angle(r.yaw - psi), r.yaw_rate - dpsi),
+        ];
+        let acc_ref = [ddphi_d, ddtheta_d, r.yaw_acceleration];
+        core::array::from_fn(|i| {
+            let (f_hat, g_hat, v) = self.bracket(i, nom, est, &s[i], acc_ref[i]);
+            let floor = 0.5 * g.rho_min * libm::fabsf(nom.g[i]);
+            let (u, guarded) = divide_gain(v, g_hat, floor);
+            if guarded {
+                status.insert(Status::GAIN_GUARDED);
+            }
+            ChannelLaw {
+                s: s[i],
+                f_hat,
+                g_hat,
+                u,
+            }
+        })
+    }
+
+    /// The arm (channel 7): `tau = M v` (37) on the nominal model, or `tau = B_hat^-1 v`
+    /// (70)/(94) by a guarded 2x2 solve (paper-notes item 10) with the fuzzy estimates.
+    fn arm_law(
+        &mut self,
+        nom: &NominalModel,
+        est: &Estimates,
+        m: &Measurement,
+        r: &Reference,
+        status: &mut Status,
+    ) -> ArmLaw {
+        let g = self.cfg.gains;
+        let fuzzy = self.variant.uses_fuzzy();
+        let arm_est = if fuzzy {
+            let e = self.fuzzy.arm(m.joint, m.joint_rate);
+            if !e.ok {
+                status.insert(Status::FUZZY_DEGENERATE);
+            }
+            Some(e)
+        } else {
+            None
+        };
+        let (f_corr, b_hat): ([f32; 2], Mat2) = match &arm_est {
+            Some(e) => (
+                e.f_corr,
+                [
+                    [nom.b[0][0] + e.b_corr[0], nom.b[0][1] + e.b_corr[1]],
+                    [nom.b[1][0] + e.b_corr[2], nom.b[1][1] + e.b_corr[3]],
+                ],
+            ),
+            None => ([0.0; 2], nom.b),
+        };
+        let mut s = [SlidingState::default(); 2];
+        let mut v = [0.0f32; 2];
+        let mut f_hat = [0.0f32; 2];
+        for i in 0..2 {
+            s[i] = SlidingSurface {
+                lambda: g.lambda_arm[i],
+            }
+            .eval(m.joint[i], m.joint_rate[i], r.joint[i], r.joint_rate[i]);
+            f_hat[i] = nom.f7[i] + f_corr[i];
+            v[i] = desired_acceleration(
+                r.joint_acceleration[i],
+                g.lambda_arm[i],
+                &s[i],
+                f_hat[i],
+                est.alpha_arm[i],
+                g.k_arm[i],
+                g.switching,
+                g.boundary_arm[i],
+            );
+        }
+        let tau = if fuzzy {
+            match inverse2(&b_hat, g.det_min) {
+                Some(inv) => mul2(&inv, v),
+                None => {
+                    status.insert(Status::GAIN_GUARDED);
+                    arm_torque(&nom.mass, v)
+                }
+            }
+        } else {
+            arm_torque(&nom.mass, v)
+        };
+        ArmLaw {
+            est: arm_est,
+            s,
+            f_hat,
+            b_hat,
+            tau,
+        }
+    }
+
+    /// Observer (88)-(89) and adaptive-law (71) updates with what was applied: the allocated
+    /// `U1..U4`, and for x/y the `U5, U6` that the *measured* attitude produces (20)-(21) with
+    /// the allocated thrust.
+    #[allow(clippy::too_many_arguments)]
+    fn update_estimators(
+        &mut self,
+        dt: f32,
+        m: &Measurement,
+        nom: &NominalModel,
+        est: &Estimates,
+        laws: &[ChannelLaw; 6],
+        arm: &ArmLaw,
+        a: &Allocation,
+    ) {
+        let g = self.cfg.gains;
+        let mt = self.cfg.physical.total_mass();
+        let [phi, theta, psi] = m.attitude;
+        let vel = channel_velocities(m);
+        let applied_v = virtual_from_attitude(phi, theta, psi);
+        let applied = [
+            a.achieved[0],
+            a.achieved[1],
+            a.achieved[2],
+            a.achieved[3],
+            applied_v[0],
+            applied_v[1],
+        ];
+        let mut g_applied = nom.g;
+        g_applied[4] = a.achieved[3] / mt;
+        g_applied[5] = a.achieved[3] / mt;
+        if self.variant.uses_observer() {
+            let model: [f32; 6] =
+                core::array::from_fn(|i| laws[i].f_hat + g_applied[i] * est.ch[i].rho * applied[i]);
+            self.obs.update(dt, &g.kappa, &vel, &model);
+            let bt = mul2(&arm.b_hat, arm.tau);
+            self.obs_arm.update(
+                dt,
+                &g.kappa_arm,
+                &m.joint_rate,
+                &[arm.f_hat[0] + bt[0], arm.f_hat[1] + bt[1]],
+            );
+        }
+        if self.variant.uses_fuzzy() {
+            for i in 0..6 {
+                let bl = g.dead_zone * g.boundary[i];
+                self.fuzzy.adapt_channel(
+                    i,
+                    &g,
+                    dt,
+                    &est.ch[i],
+                    boundary_distance(laws[i].s.s, bl),
+                    g_applied[i] * applied[i],
+                );
+            }
+            if let Some(e) = &arm.est {
+                let sd = [
+                    boundary_distance(arm.s[0].s, g.dead_zone * g.boundary_arm[0]),
+                    boundary_distance(arm.s[1].s, g.dead_zone * g.boundary_arm[1]),
+                ];
+                self.fuzzy.adapt_arm(&g, dt, e, sd, arm.tau);
+            }
+        }
+    }
+}
+
+/// Channel positions in channel order `phi, theta, psi, z, x, y`.
+fn channel_positions(m: &Measurement) -> [f32; 6] {
+    let [phi, theta, psi] = m.attitude;
+    let [x, y, z] = m.position;
+    [phi, theta, psi, z, x, y]
+}
+
+/// Channel velocities in channel order `phi, theta, psi, z, x, y`.
+fn channel_velocities(m: &Measurement) -> [f32; 6] {
+    let [dphi, dtheta, dpsi] = m.attitude_rate;
+    let [vx, vy, vz] = m.velocity;
+    [dphi, dtheta, dpsi, vz, vx, vy]
+}
