@@ -15,6 +15,7 @@ use mavlink::dialects::common::*;
 use mavlink::{MavHeader, Message};
 
 use crate::codec::Codec;
+use crate::mission::executor::Executor;
 use crate::streams::Scheduler;
 use crate::vehicle::Vehicle;
 
@@ -24,6 +25,7 @@ mod counters;
 mod failure;
 mod ftp;
 mod guidance;
+mod mission;
 mod modes;
 mod params;
 mod telemetry;
@@ -61,13 +63,16 @@ pub struct Gateway {
     setpoint_limiter: Limiter,
     status_limiter: Limiter,
     reported_status: u16,
+    missions: mission::Missions,
     out: Vec<MavMessage>,
 }
 
 impl Gateway {
     /// A gateway with `cfg`, in Hold mode.
     pub fn new(cfg: GatewayConfig) -> Self {
+        let missions = mission::Missions::new(Executor::new(cfg.home));
         Self {
+            missions,
             codec: Codec::new(SYSTEM_ID, COMPONENT_ID, cfg.signing_key),
             scheduler: cfg.scheduler.clone(),
             cfg,
@@ -147,6 +152,7 @@ impl Gateway {
         }
         let st = v.state();
         self.supervise(v, &st);
+        self.mission_poll(v, &st, now);
         self.report_status(st.status, now);
         for s in self.scheduler.due(now) {
             self.push_stream(s, &st);
@@ -237,16 +243,16 @@ impl Gateway {
                     target_component: header.component_id,
                 }));
             }
-            MavMessage::MISSION_REQUEST_LIST(r) => {
-                // No missions: say so, so ground stations stop asking.
-                self.out.push(MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
-                    count: 0,
-                    target_system: header.system_id as u8,
-                    target_component: header.component_id,
-                    mission_type: r.mission_type,
-                    ..Default::default()
-                }));
-            }
+            #[allow(deprecated)]
+            MavMessage::MISSION_COUNT(_)
+            | MavMessage::MISSION_ITEM_INT(_)
+            | MavMessage::MISSION_ITEM(_)
+            | MavMessage::MISSION_REQUEST_LIST(_)
+            | MavMessage::MISSION_REQUEST_INT(_)
+            | MavMessage::MISSION_REQUEST(_)
+            | MavMessage::MISSION_CLEAR_ALL(_)
+            | MavMessage::MISSION_SET_CURRENT(_)
+            | MavMessage::MISSION_ACK(_) => self.mission_message(header, &msg, now),
             MavMessage::FILE_TRANSFER_PROTOCOL(f) => self.ftp_refuse(header, &f),
             MavMessage::HEARTBEAT(_) | MavMessage::TIMESYNC(_) => {}
             _ => self.counters.ignored += 1,

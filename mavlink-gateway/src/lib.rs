@@ -9,6 +9,7 @@
 //!   signing, and a name for every dropped frame.
 //! - [`gateway`]: the protocol: streams, commands, failure injection, setpoints, parameters,
 //!   STATUSTEXT, counters. Sans-IO: datagrams and time in, frames out.
+//! - [`mission`]: mission items, the reference generator between them, the executor.
 //! - [`streams`]: which message goes out when (wall-clock rates, configurable).
 //! - [`frames`]: z-up inertial frame <-> NED, Euler <-> quaternion, local <-> global.
 //! - [`vehicle`]: the small trait the gateway drives; [`sim_vehicle`] implements it over
@@ -23,6 +24,7 @@ pub mod codec;
 pub mod frames;
 pub mod gateway;
 pub mod link;
+pub mod mission;
 pub mod runner;
 pub mod sim_vehicle;
 pub mod streams;

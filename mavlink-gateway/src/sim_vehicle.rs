@@ -3,6 +3,8 @@
 //!
 //! - Starts disarmed on the ground plane (unless `airborne`), like a PX4 SITL.
 //! - Targets go to the simulator's [`ReferenceSource::Hold`] (smoothed by its reference filter).
+//!   A mission leg ([`Vehicle::follow`]) is sampled at every control step and fed to the same
+//!   filter through its inverse, so the filter outputs the leg's smooth reference exactly.
 //! - Rotor faults go to the plant (`inject_rotor_fault` / `clear_rotor_fault`). With
 //!   `tell_controller`, the controller is also told which rotors are out
 //!   (`set_rotor_effectiveness`), modelling a perfect failure detector; by default it is not, and
@@ -18,8 +20,9 @@ use mmuav_core::params::PARAMS;
 use mmuav_core::signals::Status;
 use mmuav_sim::faults::RotorFault;
 use mmuav_sim::scenario::Scenario;
-use mmuav_sim::sim::{HoldTarget, ReferenceSource, Simulation};
+use mmuav_sim::sim::{HoldTarget, ReferenceSource, Simulation, HOLD_FILTER_WN};
 
+use crate::mission::reference::Leg;
 use crate::vehicle::{ParamInfo, RotorFailure, Target, Vehicle, VehicleError, VehicleState};
 
 /// The default scenario (`mavlink-gateway/scenarios/sitl.toml`, built in).
@@ -33,6 +36,11 @@ const GROUND_EPS: f64 = 0.02;
 pub struct SimVehicle {
     sim: Simulation,
     target: Target,
+    /// The leg being followed, if any (its sample is `target.position` at every step).
+    leg: Option<Leg>,
+    /// What is added to `target.position` for the hold filter to output the leg's sample
+    /// exactly: `2 v / wn + a / wn^2` (zero without a leg).
+    lead: [f64; 3],
     failures: [RotorFailure; 6],
     params: Vec<ParamInfo>,
     events_seen: usize,
@@ -80,6 +88,8 @@ impl SimVehicle {
         let mut v = Self {
             sim,
             target,
+            leg: None,
+            lead: [0.0; 3],
             failures: [RotorFailure::Healthy; 6],
             params,
             events_seen: 0,
@@ -99,11 +109,21 @@ impl SimVehicle {
 
     fn apply_target(&mut self) {
         let t = self.target;
+        let lead = self.lead;
         self.sim.set_reference(ReferenceSource::Hold(HoldTarget {
-            position: t.position.map(f64::from),
+            position: [0, 1, 2].map(|i| f64::from(t.position[i]) + lead[i]),
             yaw: f64::from(t.yaw),
             joint: t.joint.map(f64::from),
         }));
+    }
+
+    /// The hold target for the leg at time `t`: its sample, led so that the hold filter's output
+    /// is the sample itself (the filter's inverse, see `mission::reference`).
+    fn set_sample(&mut self, leg: &Leg, t: f64) {
+        let s = leg.sample(t);
+        let wn = HOLD_FILTER_WN;
+        self.target.position = s.p;
+        self.lead = [0, 1, 2].map(|i| 2.0 * f64::from(s.v[i]) / wn + f64::from(s.a[i]) / (wn * wn));
     }
 
     fn tell(&mut self) {
@@ -124,6 +144,14 @@ impl Vehicle for SimVehicle {
     }
 
     fn step(&mut self) {
+        if let Some(leg) = self.leg {
+            let t = self.sim.time();
+            self.set_sample(&leg, t);
+            if leg.done(t) {
+                self.leg = None;
+            }
+            self.apply_target();
+        }
         self.sim.step();
         if !self.sim.armed() {
             // Joint brakes: a disarmed arm gets no torque and would swing under gravity, then
@@ -197,7 +225,17 @@ impl Vehicle for SimVehicle {
     }
 
     fn set_target(&mut self, target: Target) -> Result<(), VehicleError> {
+        self.leg = None;
+        self.lead = [0.0; 3];
         self.target = target;
+        self.apply_target();
+        Ok(())
+    }
+
+    fn follow(&mut self, target: Target, leg: Leg) -> Result<(), VehicleError> {
+        self.target = target;
+        self.set_sample(&leg, self.sim.time());
+        self.leg = Some(leg);
         self.apply_target();
         Ok(())
     }

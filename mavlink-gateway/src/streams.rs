@@ -32,11 +32,13 @@ pub enum Stream {
     NamedValueFloat,
     /// ACTUATOR_OUTPUT_STATUS (375).
     ActuatorOutputStatus,
+    /// MISSION_CURRENT (42), also sent when the current item changes.
+    MissionCurrent,
 }
 
 impl Stream {
     /// Every stream, in sending order.
-    pub const ALL: [Stream; 11] = [
+    pub const ALL: [Stream; 12] = [
         Stream::Heartbeat,
         Stream::SysStatus,
         Stream::Attitude,
@@ -48,6 +50,7 @@ impl Stream {
         Stream::ExtendedSysState,
         Stream::NamedValueFloat,
         Stream::ActuatorOutputStatus,
+        Stream::MissionCurrent,
     ];
 
     /// The MAVLink message id.
@@ -64,6 +67,7 @@ impl Stream {
             Self::ExtendedSysState => 245,
             Self::NamedValueFloat => 251,
             Self::ActuatorOutputStatus => 375,
+            Self::MissionCurrent => 42,
         }
     }
 
@@ -86,13 +90,16 @@ impl Stream {
             Self::ExtendedSysState => "extended_sys_state",
             Self::NamedValueFloat => "named_value_float",
             Self::ActuatorOutputStatus => "actuator_output_status",
+            Self::MissionCurrent => "mission_current",
         }
     }
 
     /// Default rate, Hz, like PX4 SITL's GCS link.
     pub fn default_rate(self) -> f64 {
         match self {
-            Self::Heartbeat | Self::SysStatus | Self::ExtendedSysState => 1.0,
+            Self::Heartbeat | Self::SysStatus | Self::ExtendedSysState | Self::MissionCurrent => {
+                1.0
+            }
             Self::Attitude
             | Self::AttitudeQuaternion
             | Self::LocalPositionNed

@@ -7,6 +7,8 @@
 
 use core::fmt;
 
+use crate::mission::reference::Leg;
+
 /// A rotor fault the vehicle can apply at rotor level, what `MAV_CMD_INJECT_FAILURE` maps onto.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub enum RotorFailure {
@@ -124,8 +126,13 @@ pub trait Vehicle {
         rotor: usize,
         failure: RotorFailure,
     ) -> Result<(), VehicleError>;
-    /// Sets the hold target (already checked against the envelope by the gateway).
+    /// Sets the hold target (already checked against the envelope by the gateway). Ends a
+    /// [`Vehicle::follow`].
     fn set_target(&mut self, target: Target) -> Result<(), VehicleError>;
+    /// Follows `leg` in simulation time: the hold target's position is the leg's sample at each
+    /// control step, its yaw and joints are `target`'s; at the end the target is `target`
+    /// with the leg's end position. A later `set_target` or `follow` replaces it.
+    fn follow(&mut self, target: Target, leg: Leg) -> Result<(), VehicleError>;
     /// The parameters, in a fixed order (PARAM_VALUE's index).
     fn params(&self) -> &[ParamInfo];
     /// Current value of a parameter.

@@ -61,6 +61,16 @@ impl Gateway {
                 self.request_message(v, h, cmd, p)
             }
             c if c == CMD_SET_JOINTS => self.joints(v, h, cmd, p),
+            MavCmd::MAV_CMD_MISSION_START => self.mission_start(v, h, cmd, p),
+            MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH => {
+                let st = v.state();
+                match self.enter_rtl(&st) {
+                    Ok(()) => self.ack(h, cmd, MAV_RESULT_ACCEPTED),
+                    Err(e) => self.refuse(h, cmd, MAV_RESULT_DENIED, e),
+                }
+            }
+            MavCmd::MAV_CMD_DO_PAUSE_CONTINUE => self.pause_continue(v, h, cmd, p),
+            MavCmd::MAV_CMD_DO_SET_MISSION_CURRENT => self.set_mission_current(h, cmd, p),
             other => self.refuse(
                 h,
                 other,

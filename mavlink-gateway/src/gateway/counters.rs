@@ -36,6 +36,8 @@ pub struct Counters {
     pub refused_setpoints: u64,
     /// Parameter writes refused (unknown, out of range, not finite).
     pub refused_params: u64,
+    /// Mission transfers and commands refused (MISSION_ACK other than ACCEPTED).
+    pub refused_mission: u64,
     /// Valid messages we have no use for.
     pub ignored: u64,
 }

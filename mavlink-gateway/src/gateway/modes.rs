@@ -18,6 +18,10 @@ pub enum Mode {
     Takeoff,
     /// Descend to the ground, then disarm (PX4 AUTO.LAND).
     Land,
+    /// Fly the mission (PX4 AUTO.MISSION).
+    Mission,
+    /// Return to launch and land (PX4 AUTO.RTL).
+    Rtl,
 }
 
 impl Mode {
@@ -28,6 +32,8 @@ impl Mode {
             Self::Offboard => (6, 0),
             Self::Takeoff => (4, 2),
             Self::Land => (4, 6),
+            Self::Mission => (4, 4),
+            Self::Rtl => (4, 5),
         };
         (main << 16) | (sub << 24)
     }
@@ -38,6 +44,8 @@ impl Mode {
             Self::Offboard => "offboard",
             Self::Takeoff => "takeoff",
             Self::Land => "land",
+            Self::Mission => "mission",
+            Self::Rtl => "rtl",
         }
     }
 }
@@ -57,7 +65,7 @@ impl Gateway {
                 self.text(MavSeverity::MAV_SEVERITY_INFO, "Takeoff complete".into());
                 self.set_mode(Mode::Hold);
             }
-            Mode::Land if st.on_ground && st.armed => {
+            Mode::Land | Mode::Rtl if st.on_ground && st.armed => {
                 self.text(MavSeverity::MAV_SEVERITY_INFO, "Landed".into());
                 if v.set_armed(false).is_ok() {
                     self.last_armed = false;
@@ -71,6 +79,11 @@ impl Gateway {
 
     pub(super) fn set_mode(&mut self, m: Mode) {
         if m != self.mode {
+            let flying = |m: Mode| matches!(m, Mode::Mission | Mode::Rtl);
+            if (flying(self.mode) && !flying(m)) || self.mode == Mode::Land {
+                // Another mode takes the target: the mission pauses where it was.
+                self.missions.exec.interrupt();
+            }
             self.mode = m;
             self.text(
                 MavSeverity::MAV_SEVERITY_INFO,
@@ -208,6 +221,8 @@ impl Gateway {
             (true, 6, _) => Some(Mode::Offboard),
             (true, 4, 3) => Some(Mode::Hold),
             (true, 4, 6) => Some(Mode::Land),
+            (true, 4, 4) => Some(Mode::Mission),
+            (true, 4, 5) => Some(Mode::Rtl),
             _ => None,
         };
         let Some(mode) = mode else {
@@ -218,6 +233,23 @@ impl Gateway {
                 format!("Mode {main}/{sub} unsupported"),
             );
         };
+        let entered = match mode {
+            Mode::Mission => Some(self.enter_mission(st)),
+            Mode::Rtl => Some(self.enter_rtl(st)),
+            Mode::Hold if matches!(self.mode, Mode::Mission | Mode::Rtl) => {
+                // Pause: the reference brakes at the deceleration limit and holds there.
+                self.pause_mission(v, st);
+                self.ack(h, cmd, MAV_RESULT_ACCEPTED);
+                self.set_mode(Mode::Hold);
+                return;
+            }
+            _ => None,
+        };
+        match entered {
+            Some(Ok(())) => return self.ack(h, cmd, MAV_RESULT_ACCEPTED),
+            Some(Err(e)) => return self.refuse(h, cmd, MAV_RESULT_DENIED, e),
+            None => {}
+        }
         let target = match mode {
             Mode::Hold => Some(Target {
                 position: st.position,

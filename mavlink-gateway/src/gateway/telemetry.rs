@@ -242,6 +242,9 @@ impl Gateway {
                     (true, _) => MavLandedState::MAV_LANDED_STATE_ON_GROUND,
                     (false, Mode::Takeoff) => MavLandedState::MAV_LANDED_STATE_TAKEOFF,
                     (false, Mode::Land) => MavLandedState::MAV_LANDED_STATE_LANDING,
+                    (false, Mode::Rtl) if st.velocity[2] < -0.1 => {
+                        MavLandedState::MAV_LANDED_STATE_LANDING
+                    }
                     (false, _) => MavLandedState::MAV_LANDED_STATE_IN_AIR,
                 };
                 self.out
@@ -280,6 +283,7 @@ impl Gateway {
                     },
                 ));
             }
+            Stream::MissionCurrent => self.push_mission_current(),
             Stream::NamedValueFloat => {
                 for (name, value) in named_values(st) {
                     self.out
@@ -352,6 +356,7 @@ fn autopilot_version() -> MavMessage {
     MavMessage::AUTOPILOT_VERSION(AUTOPILOT_VERSION_DATA {
         capabilities: C::MAV_PROTOCOL_CAPABILITY_MAVLINK2
             | C::MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+            | C::MAV_PROTOCOL_CAPABILITY_MISSION_INT
             | C::MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
             | C::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED,
         // (major << 24) | (minor << 16) | (patch << 8) | FIRMWARE_VERSION_TYPE_DEV (0)

@@ -8,6 +8,7 @@ use mavlink::dialects::common::*;
 
 use super::Gateway;
 use crate::codec::Codec;
+use crate::mission::reference::Leg;
 use crate::vehicle::{ParamInfo, RotorFailure, Target, Vehicle, VehicleError, VehicleState};
 
 /// A vehicle that records what it is asked and moves instantly to its target.
@@ -63,6 +64,13 @@ impl Vehicle for Mock {
         self.st.target = target;
         Ok(())
     }
+    fn follow(&mut self, target: Target, leg: Leg) -> Result<(), VehicleError> {
+        self.st.target = Target {
+            position: leg.end(),
+            ..target
+        };
+        Ok(())
+    }
     fn params(&self) -> &[ParamInfo] {
         &PARAMS
     }
@@ -115,8 +123,17 @@ impl Gcs {
         v: &mut Mock,
         msg: MavMessage,
     ) -> Vec<MavMessage> {
+        self.send_at(gw, v, msg, Duration::ZERO)
+    }
+    pub(crate) fn send_at(
+        &mut self,
+        gw: &mut Gateway,
+        v: &mut Mock,
+        msg: MavMessage,
+        now: Duration,
+    ) -> Vec<MavMessage> {
         let bytes = self.codec.encode(&msg);
-        let out = gw.handle_datagram(v, &bytes, Duration::ZERO);
+        let out = gw.handle_datagram(v, &bytes, now);
         self.decode(out)
     }
     pub(crate) fn decode(&self, frames: Vec<Vec<u8>>) -> Vec<MavMessage> {

@@ -1,0 +1,303 @@
+//! Missions flown by the real closed loop (plant, controller, allocation) through the gateway.
+
+use std::time::Duration;
+
+use mavlink::dialects::common::*;
+
+use mmuav_core::controller::Variant;
+use mmuav_sim::scenario::Scenario;
+
+use crate::codec::Codec;
+use crate::frames::{self, Home};
+use crate::gateway::{Gateway, Mode};
+use crate::sim_vehicle::{SimVehicle, DEFAULT_SCENARIO};
+use crate::vehicle::Vehicle;
+
+struct Link {
+    gcs: Codec,
+    rx: Codec,
+}
+
+impl Link {
+    fn send(
+        &mut self,
+        gw: &mut Gateway,
+        v: &mut SimVehicle,
+        m: MavMessage,
+        now: Duration,
+    ) -> Vec<MavMessage> {
+        let out = gw.handle_datagram(v, &self.gcs.encode(&m), now);
+        self.decode(out)
+    }
+    fn decode(&self, frames: Vec<Vec<u8>>) -> Vec<MavMessage> {
+        frames
+            .iter()
+            .flat_map(|f| self.rx.decode_datagram(f).frames)
+            .map(|d| d.msg)
+            .collect()
+    }
+}
+
+#[allow(deprecated)]
+fn item(
+    seq: u16,
+    command: MavCmd,
+    north: f64,
+    east: f64,
+    alt: f32,
+    p1: f32,
+) -> MISSION_ITEM_INT_DATA {
+    let home = Home::default();
+    let lat = home.lat + (north / frames::EARTH_RADIUS).to_degrees();
+    let lon = home.lon + (east / (frames::EARTH_RADIUS * home.lat.to_radians().cos())).to_degrees();
+    MISSION_ITEM_INT_DATA {
+        param1: p1,
+        param4: f32::NAN,
+        x: (lat * 1e7).round() as i32,
+        y: (lon * 1e7).round() as i32,
+        z: alt,
+        seq,
+        command,
+        target_system: 1,
+        target_component: 1,
+        frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        autocontinue: 1,
+        ..Default::default()
+    }
+}
+
+fn long(cmd: MavCmd, p: [f32; 7]) -> MavMessage {
+    MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+        param1: p[0],
+        param2: p[1],
+        param3: p[2],
+        command: cmd,
+        target_system: 1,
+        target_component: 1,
+        ..Default::default()
+    })
+}
+
+struct Flight {
+    reached: Vec<u16>,
+    texts: Vec<String>,
+    peak_speed_xy: f32,
+    worst_tracking: f32,
+    seconds: f64,
+    /// Time, altitude and reason, if the simulation stopped (its envelope tripped).
+    halted: Option<(f64, f32, String)>,
+    /// Where the vehicle was when the fault was injected.
+    at_fault: [f32; 3],
+}
+
+/// Uploads `items`, arms, starts, then runs up to `limit` s of simulation time (polling every
+/// 5 ms, as the SITL at 5x does), injecting `fault` on rotor 1 at its time.
+fn fly(
+    items: &[MISSION_ITEM_INT_DATA],
+    limit: f64,
+    fault: Option<(f64, FailureType)>,
+) -> (Flight, SimVehicle, Gateway) {
+    let sc = Scenario::from_toml_str(DEFAULT_SCENARIO).expect("scenario");
+    let mut v = SimVehicle::new(&sc, Variant::Pt2fasmc, false, false).expect("sim");
+    let mut gw = Gateway::new(Default::default());
+    let mut l = Link {
+        gcs: Codec::new(255, 190, None),
+        rx: Codec::new(254, 1, None),
+    };
+    let now = Duration::ZERO;
+    l.send(
+        &mut gw,
+        &mut v,
+        MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+            count: items.len() as u16,
+            target_system: 1,
+            target_component: 1,
+            ..Default::default()
+        }),
+        now,
+    );
+    for it in items {
+        l.send(
+            &mut gw,
+            &mut v,
+            MavMessage::MISSION_ITEM_INT(it.clone()),
+            now,
+        );
+    }
+    assert_eq!(gw.counters().refused_mission, 0);
+    l.send(
+        &mut gw,
+        &mut v,
+        long(
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            [1.0, 0., 0., 0., 0., 0., 0.],
+        ),
+        now,
+    );
+    let out = l.send(
+        &mut gw,
+        &mut v,
+        long(MavCmd::MAV_CMD_MISSION_START, [0.0; 7]),
+        now,
+    );
+    assert!(out.iter().any(
+        |m| matches!(m, MavMessage::COMMAND_ACK(a) if a.result == MavResult::MAV_RESULT_ACCEPTED)
+    ));
+    let mut f = Flight {
+        reached: vec![],
+        texts: vec![],
+        peak_speed_xy: 0.0,
+        worst_tracking: 0.0,
+        seconds: 0.0,
+        halted: None,
+        at_fault: [0.0; 3],
+    };
+    let mut faulted = false;
+    let steps_per_poll = 5;
+    let mut wall = Duration::ZERO;
+    while v.state().time < limit {
+        for _ in 0..steps_per_poll {
+            v.step();
+        }
+        wall += Duration::from_millis(1);
+        let st = v.state();
+        if let (Some((t, kind)), false) = (fault, faulted) {
+            if st.time >= t {
+                faulted = true;
+                f.at_fault = st.position;
+                let motor = FailureUnit::FAILURE_UNIT_SYSTEM_MOTOR as u32 as f32;
+                let off = kind as u32 as f32;
+                let out = l.send(
+                    &mut gw,
+                    &mut v,
+                    long(
+                        MavCmd::MAV_CMD_INJECT_FAILURE,
+                        [motor, off, 1.0, 0., 0., 0., 0.],
+                    ),
+                    wall,
+                );
+                f.texts.extend(texts(&out));
+            }
+        }
+        if let Some(why) = v.halted() {
+            f.halted = Some((st.time, st.position[2], why));
+            break;
+        }
+        f.peak_speed_xy = f.peak_speed_xy.max(st.velocity[0].hypot(st.velocity[1]));
+        let r = v.sim().last_record().reference;
+        let e = (0..3)
+            .map(|i| (f64::from(st.position[i]) - r.position[i].v).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        f.worst_tracking = f.worst_tracking.max(e as f32);
+        let out = l.decode(gw.poll(&mut v, wall));
+        f.texts.extend(texts(&out));
+        for m in &out {
+            if let MavMessage::MISSION_ITEM_REACHED(r) = m {
+                f.reached.push(r.seq);
+            }
+        }
+        if !st.armed && st.time > 1.0 {
+            // Disarmed at touchdown: let it settle on the ground plane.
+            for _ in 0..500 {
+                v.step();
+            }
+            break;
+        }
+    }
+    f.seconds = v.state().time;
+    (f, v, gw)
+}
+
+fn texts(out: &[MavMessage]) -> Vec<String> {
+    out.iter()
+        .filter_map(|m| match m {
+            MavMessage::STATUSTEXT(t) => Some(t.text.to_str().unwrap_or("").to_owned()),
+            _ => None,
+        })
+        .collect()
+}
+
+/// Take-off to 3 m, two waypoints (8 m north; 8 m north 6 m east, hold 2 s), land there: every
+/// item reached in order, landed and disarmed within the acceptance radius of the landing point,
+/// the horizontal speed near the 2 m/s limit of the reference.
+#[test]
+fn the_closed_loop_flies_a_mission_and_lands() {
+    let items = [
+        item(0, MavCmd::MAV_CMD_NAV_TAKEOFF, 0.0, 0.0, 3.0, 0.0),
+        item(1, MavCmd::MAV_CMD_NAV_WAYPOINT, 8.0, 0.0, 3.0, 0.0),
+        item(2, MavCmd::MAV_CMD_NAV_WAYPOINT, 8.0, 6.0, 3.0, 2.0),
+        item(3, MavCmd::MAV_CMD_NAV_LAND, 8.0, 6.0, 0.0, 0.0),
+    ];
+    let (f, v, gw) = fly(&items, 90.0, None);
+    assert_eq!(f.halted, None);
+    let st = v.state();
+    eprintln!(
+        "mission: {:.1} s, reached {:?}, peak horizontal speed {:.3} m/s, worst tracking error {:.3} m, landed at {:?}",
+        f.seconds, f.reached, f.peak_speed_xy, f.worst_tracking, st.position
+    );
+    assert_eq!(f.reached, vec![0, 1, 2, 3], "{:?}", f.texts);
+    assert!(!st.armed && st.on_ground, "{st:?}");
+    // z-up frame: x north, y west.
+    let miss = (st.position[0] - 8.0).hypot(st.position[1] + 6.0);
+    assert!(miss < 0.5, "landed {miss} m from the landing point");
+    assert_eq!(gw.mode(), Mode::Hold);
+}
+
+fn fault_plan() -> [MISSION_ITEM_INT_DATA; 3] {
+    [
+        item(0, MavCmd::MAV_CMD_NAV_TAKEOFF, 0.0, 0.0, 3.0, 0.0),
+        item(1, MavCmd::MAV_CMD_NAV_WAYPOINT, 10.0, 0.0, 3.0, 0.0),
+        item(2, MavCmd::MAV_CMD_NAV_LAND, 10.0, 0.0, 0.0, 0.0),
+    ]
+}
+
+/// Rotor 1 at half effectiveness (FAILURE_TYPE_WRONG) half way along the first leg: the
+/// controller absorbs it, so the mission goes on to the end.
+#[test]
+fn a_weak_rotor_mid_mission_flies_on() {
+    let (f, v, _gw) = fly(
+        &fault_plan(),
+        90.0,
+        Some((13.0, FailureType::FAILURE_TYPE_WRONG)),
+    );
+    let st = v.state();
+    eprintln!(
+        "rotor 1 at 50% at 13 s: {:.1} s, reached {:?}, worst tracking error {:.3} m, landed at {:?}",
+        f.seconds, f.reached, f.worst_tracking, st.position
+    );
+    assert_eq!(f.halted, None);
+    assert_eq!(f.reached, vec![0, 1, 2], "{:?}", f.texts);
+    assert!(!st.armed && st.on_ground && (st.position[0] - 10.0).abs() < 0.5);
+}
+
+/// Rotor 1 off half way along the first leg (the controller not told): the gateway stops the
+/// mission and lands where the vehicle is (the core gives no feasibility verdict), and the
+/// controller brings it down and the gateway disarms it on the ground.
+#[test]
+fn a_rotor_off_mid_mission_lands() {
+    let (f, v, gw) = fly(
+        &fault_plan(),
+        90.0,
+        Some((13.0, FailureType::FAILURE_TYPE_OFF)),
+    );
+    let st = v.state();
+    eprintln!(
+        "rotor 1 off at 13 s: ran to {:.2} s, reached {:?}, halted {:?}, position {:?}, armed {}",
+        f.seconds, f.reached, f.halted, st.position, st.armed
+    );
+    assert!(
+        f.texts
+            .iter()
+            .any(|t| t == "Mission: motor 1 failed, landing"),
+        "{:?}",
+        f.texts
+    );
+    assert_eq!(f.reached, vec![0], "the mission stopped at the fault");
+    assert!(st.target.position[2] < 3.0, "descending: {:?}", st.target);
+    let off = (st.target.position[0] - f.at_fault[0]).hypot(st.target.position[1] - f.at_fault[1]);
+    assert!(off < 0.5, "landing {off} m from where the fault happened");
+    assert_eq!(f.halted, None);
+    assert!(!st.armed && st.on_ground, "landed and disarmed: {st:?}");
+    assert_eq!(gw.mode(), Mode::Hold);
+}
