@@ -26,6 +26,8 @@
 //! - [`observer`]: the nonlinear disturbance observer (88)-(93).
 //! - [`allocation`]: `U1..U4 -> F1..F6`, the inverse of (6) with bounds, priorities and failed
 //!   rotors.
+//! - [`trig`]: `sin`/`cos` in `f32` arithmetic with a tested ulp bound (libm's f32 routines
+//!   compute in f64, which a Cortex-M4F does in software).
 //! - [`controller`]: [`controller::Controller`], one `step(dt, &Measurement, &Reference) ->
 //!   Command` for the variants CSMC, adaptive type-2 (70), PT2FASMC (94) and its type-1 ablation.
 //!
@@ -58,5 +60,6 @@ pub mod observer;
 pub mod params;
 pub mod signals;
 pub mod sliding;
+pub mod trig;
 pub mod variant;
 pub mod virtual_control;

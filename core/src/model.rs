@@ -26,7 +26,7 @@
 
 use crate::params::PhysicalParams;
 use crate::signals::Measurement;
-use libm::{cosf, sinf};
+use crate::trig::sin_cos;
 
 /// A 2x2 matrix, row-major.
 pub type Mat2 = [[f32; 2]; 2];
@@ -42,13 +42,49 @@ pub fn sign(x: f32) -> f32 {
     }
 }
 
+/// `sin`/`cos` of the joint angles `q1`, `q2` and of link 2's absolute angle `q1 + q2`,
+/// computed once ([`crate::trig::sin_cos`]) and shared by every arm term of one step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct JointTrig {
+    /// `sin q1`.
+    pub s1: f32,
+    /// `cos q1`.
+    pub c1: f32,
+    /// `sin q2`.
+    pub s2: f32,
+    /// `cos q2`.
+    pub c2: f32,
+    /// `sin(q1 + q2)`.
+    pub s12: f32,
+    /// `cos(q1 + q2)`.
+    pub c12: f32,
+}
+
+impl JointTrig {
+    /// The three angles' `sin` and `cos` at `q`.
+    pub fn new(q: [f32; 2]) -> JointTrig {
+        let (s1, c1) = sin_cos(q[0]);
+        let (s2, c2) = sin_cos(q[1]);
+        let (s12, c12) = sin_cos(q[0] + q[1]);
+        JointTrig {
+            s1,
+            c1,
+            s2,
+            c2,
+            s12,
+            c12,
+        }
+    }
+}
+
 /// Hexacopter-plus-arm inertias `[I_xx, I_yy, I_zz]` of (7) at joint angles `q`, kg m^2
 /// (squares instead of the printed cubes, link 2 at `q1 + q2`).
 pub fn body_inertia(p: &PhysicalParams, q: [f32; 2]) -> [f32; 3] {
-    let s1 = sinf(q[0]);
-    let c1 = cosf(q[0]);
-    let s12 = sinf(q[0] + q[1]);
-    let c12 = cosf(q[0] + q[1]);
+    body_inertia_t(p, &JointTrig::new(q))
+}
+
+fn body_inertia_t(p: &PhysicalParams, t: &JointTrig) -> [f32; 3] {
+    let (s1, c1, s12, c12) = (t.s1, t.c1, t.s12, t.c12);
     let a1 = p.m1 * p.l1 * p.l1 / 3.0;
     let a2 = p.m2 * p.l2 * p.l2 / 3.0;
     let a3 = p.m2 * p.l1 * p.l1;
@@ -61,9 +97,13 @@ pub fn body_inertia(p: &PhysicalParams, q: [f32; 2]) -> [f32; 3] {
 
 /// Arm inertia matrix `M(q)` of (8), textbook planar two-link form (item 4).
 pub fn mass_matrix(p: &PhysicalParams, q: [f32; 2]) -> Mat2 {
+    mass_matrix_t(p, &JointTrig::new(q))
+}
+
+fn mass_matrix_t(p: &PhysicalParams, t: &JointTrig) -> Mat2 {
     let lc1 = 0.5 * p.l1;
     let lc2 = 0.5 * p.l2;
-    let c2 = cosf(q[1]);
+    let c2 = t.c2;
     let m11 =
         p.m1 * lc1 * lc1 + p.m2 * (p.l1 * p.l1 + lc2 * lc2 + 2.0 * p.l1 * lc2 * c2) + p.i1 + p.i2;
     let m12 = p.m2 * (lc2 * lc2 + p.l1 * lc2 * c2) + p.i2;
@@ -74,19 +114,25 @@ pub fn mass_matrix(p: &PhysicalParams, q: [f32; 2]) -> Mat2 {
 /// Coriolis/centrifugal matrix `C(q, q_dot)` of (9), textbook form (item 5):
 /// `h = -m2 l1 lc2 sin q2`, `C = [[h q2_dot, h (q1_dot + q2_dot)], [-h q1_dot, 0]]`.
 pub fn coriolis(p: &PhysicalParams, q: [f32; 2], qd: [f32; 2]) -> Mat2 {
-    let h = -p.m2 * p.l1 * 0.5 * p.l2 * sinf(q[1]);
+    coriolis_t(p, &JointTrig::new(q), qd)
+}
+
+fn coriolis_t(p: &PhysicalParams, t: &JointTrig, qd: [f32; 2]) -> Mat2 {
+    let h = -p.m2 * p.l1 * 0.5 * p.l2 * t.s2;
     [[h * qd[1], h * (qd[0] + qd[1])], [-h * qd[0], 0.0]]
 }
 
 /// Gravity vector `G(q)` of (10) with the missing `g` restored (item 6).
 pub fn gravity(p: &PhysicalParams, q: [f32; 2]) -> [f32; 2] {
+    gravity_t(p, &JointTrig::new(q))
+}
+
+fn gravity_t(p: &PhysicalParams, t: &JointTrig) -> [f32; 2] {
     let lc1 = 0.5 * p.l1;
     let lc2 = 0.5 * p.l2;
-    let c1 = cosf(q[0]);
-    let c12 = cosf(q[0] + q[1]);
     [
-        (p.m1 * lc1 + p.m2 * p.l1) * p.g * c1 + p.m2 * lc2 * p.g * c12,
-        p.m2 * lc2 * p.g * c12,
+        (p.m1 * lc1 + p.m2 * p.l1) * p.g * t.c1 + p.m2 * lc2 * p.g * t.c12,
+        p.m2 * lc2 * p.g * t.c12,
     ]
 }
 
@@ -97,20 +143,25 @@ pub fn friction(p: &PhysicalParams, qd: [f32; 2]) -> [f32; 2] {
 
 /// Reaction torque `tau_r` of the arm on the hexacopter (12), with `q1 + q2` (item 7).
 pub fn reaction_torque(p: &PhysicalParams, q: [f32; 2], tau: [f32; 2]) -> f32 {
-    tau[0]
-        + p.m2 * p.g * 0.5 * p.l1 * cosf(q[0])
-        + p.m2 * p.g * 0.5 * p.l2 * cosf(q[0] + q[1])
-        + tau[1]
+    reaction_torque_t(p, &JointTrig::new(q), tau)
+}
+
+fn reaction_torque_t(p: &PhysicalParams, t: &JointTrig, tau: [f32; 2]) -> f32 {
+    tau[0] + p.m2 * p.g * 0.5 * p.l1 * t.c1 + p.m2 * p.g * 0.5 * p.l2 * t.c12 + tau[1]
 }
 
 /// Centre-of-mass displacement `[C_x, C_z]` of (13)-(14) with `q1 + q2` (item 7), m.
 pub fn com_offset(p: &PhysicalParams, q: [f32; 2]) -> [f32; 2] {
+    com_offset_t(p, &JointTrig::new(q))
+}
+
+fn com_offset_t(p: &PhysicalParams, t: &JointTrig) -> [f32; 2] {
     let mt = p.total_mass();
     let a = 0.5 * p.m1 + p.m2;
     let b = p.m2 * 0.5 * p.l2;
     [
-        (p.l1 * cosf(q[0]) * a + b * cosf(q[0] + q[1])) / mt,
-        (p.l1 * sinf(q[0]) * a + b * sinf(q[0] + q[1])) / mt,
+        (p.l1 * t.c1 * a + b * t.c12) / mt,
+        (p.l1 * t.s1 * a + b * t.s12) / mt,
     ]
 }
 
@@ -147,6 +198,9 @@ pub struct NominalModel {
     pub b: Mat2,
     /// Arm inertia matrix `M(q)`.
     pub mass: Mat2,
+    /// `(sin, cos)` of `phi`, `theta`, `psi` at the measurement, for the other attitude terms
+    /// of the step ((20)-(22)), so each angle's trigonometry is computed once.
+    pub attitude: [(f32, f32); 3],
 }
 
 impl NominalModel {
@@ -154,26 +208,28 @@ impl NominalModel {
     /// torque (12) is computed from (the previous step's command: the current one is not known
     /// yet when the attitude loops run).
     pub fn at(p: &PhysicalParams, x: &Measurement, tau: [f32; 2]) -> NominalModel {
-        let [phi, theta, _psi] = x.attitude;
+        let [phi, theta, psi] = x.attitude;
         let [dphi, dtheta, dpsi] = x.attitude_rate;
-        let q = x.joint;
         let qd = x.joint_rate;
-        let [ixx, iyy, izz] = body_inertia(p, q);
+        // Each angle's sin and cos once per step.
+        let jt = JointTrig::new(x.joint);
+        let attitude = [sin_cos(phi), sin_cos(theta), sin_cos(psi)];
+        let [ixx, iyy, izz] = body_inertia_t(p, &jt);
         let mt = p.total_mass();
-        let tau_r = reaction_torque(p, q, tau);
-        let cz = com_offset(p, q)[1];
+        let tau_r = reaction_torque_t(p, &jt, tau);
+        let cz = com_offset_t(p, &jt)[1];
         let f1 = (iyy - izz) / ixx * dtheta * dpsi;
         let f2 = (izz - ixx) / iyy * dphi * dpsi
-            + p.g * (p.m1 + p.m2) * cz * sinf(theta) / iyy
+            + p.g * (p.m1 + p.m2) * cz * attitude[1].0 / iyy
             + tau_r / iyy;
         let f3 = (ixx - iyy) / izz * dphi * dtheta;
-        let mass = mass_matrix(p, q);
+        let mass = mass_matrix_t(p, &jt);
         // M is symmetric positive definite for any physical parameters; the floor only guards
         // against a configuration with zero link inertias and masses.
         let b = inverse2(&mass, 1e-12).unwrap_or([[0.0; 2]; 2]);
-        let c = coriolis(p, q, qd);
+        let c = coriolis_t(p, &jt, qd);
         let cq = mul2(&c, qd);
-        let gq = gravity(p, q);
+        let gq = gravity_t(p, &jt);
         let fr = friction(p, qd);
         let f7 = mul2(&b, [-cq[0] - gq[0] - fr[0], -cq[1] - gq[1] - fr[1]]);
         NominalModel {
@@ -182,13 +238,14 @@ impl NominalModel {
                 -1.0 / ixx,
                 -1.0 / iyy,
                 -1.0 / izz,
-                cosf(phi) * cosf(theta) / mt,
+                attitude[0].1 * attitude[1].1 / mt,
                 0.0,
                 0.0,
             ],
             f7,
             b,
             mass,
+            attitude,
         }
     }
 

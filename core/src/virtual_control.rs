@@ -15,7 +15,8 @@
 //!   semi-implicit Euler; the frequency is capped at `0.5/dt` so the filter stays stable at any
 //!   sampling.
 
-use libm::{asinf, cosf, sinf, sqrtf};
+use crate::trig::{cos, sin, sin_cos};
+use libm::{asinf, sqrtf};
 
 /// Attitude references from the virtual controls.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -30,7 +31,18 @@ pub struct TiltCommand {
 
 /// (22) with the tilt limit `tilt_max` (rad, in `(0, pi/2)`).
 pub fn attitude_from_virtual(u5: f32, u6: f32, psi: f32, tilt_max: f32) -> TiltCommand {
-    let lim = sinf(tilt_max.clamp(0.0, 1.5));
+    attitude_from_virtual_sc(u5, u6, sin_cos(psi), tilt_max)
+}
+
+/// [`attitude_from_virtual`] with `(sin psi, cos psi)` already computed (the controller has
+/// them from [`crate::model::NominalModel::attitude`]): the same bits.
+pub fn attitude_from_virtual_sc(
+    u5: f32,
+    u6: f32,
+    (sp, cp): (f32, f32),
+    tilt_max: f32,
+) -> TiltCommand {
+    let lim = sin(tilt_max.clamp(0.0, 1.5));
     let n = sqrtf(u5 * u5 + u6 * u6);
     let (mut a, mut b, limited) = if n > lim && n > 0.0 {
         (u5 * lim / n, u6 * lim / n, true)
@@ -41,9 +53,8 @@ pub fn attitude_from_virtual(u5: f32, u6: f32, psi: f32, tilt_max: f32) -> TiltC
         a = 0.0;
         b = 0.0;
     }
-    let (sp, cp) = (sinf(psi), cosf(psi));
     let phi_d = asinf((a * sp - b * cp).clamp(-1.0, 1.0));
-    let c = cosf(phi_d).max(1e-3);
+    let c = cos(phi_d).max(1e-3);
     let theta_d = asinf(((a * cp + b * sp) / c).clamp(-1.0, 1.0));
     TiltCommand {
         u_virtual: [a, b],
@@ -54,8 +65,13 @@ pub fn attitude_from_virtual(u5: f32, u6: f32, psi: f32, tilt_max: f32) -> TiltC
 
 /// `U5, U6` (20)-(21) produced by an attitude `phi, theta, psi`.
 pub fn virtual_from_attitude(phi: f32, theta: f32, psi: f32) -> [f32; 2] {
-    let (sf, cf) = (sinf(phi), cosf(phi));
-    let (st, sp, cp) = (sinf(theta), sinf(psi), cosf(psi));
+    virtual_from_attitude_sc(&[sin_cos(phi), sin_cos(theta), sin_cos(psi)])
+}
+
+/// [`virtual_from_attitude`] from `(sin, cos)` of `phi`, `theta`, `psi` (as in
+/// [`crate::model::NominalModel::attitude`]): the same bits.
+pub fn virtual_from_attitude_sc(sc: &[(f32, f32); 3]) -> [f32; 2] {
+    let [(sf, cf), (st, _), (sp, cp)] = *sc;
     [sp * sf + cp * st * cf, sp * st * cf - cp * sf]
 }
 
@@ -119,7 +135,7 @@ mod tests {
     fn tilt_limit_keeps_direction_and_bounds_tilt() {
         let t = attitude_from_virtual(3.0, -4.0, 0.7, 0.35);
         assert!(t.limited);
-        let tilt = libm::acosf(cosf(t.attitude[0]) * cosf(t.attitude[1]));
+        let tilt = libm::acosf(libm::cosf(t.attitude[0]) * libm::cosf(t.attitude[1]));
         assert!((tilt - 0.35).abs() < 1e-4, "{tilt}");
         assert!((t.u_virtual[0] / t.u_virtual[1] - (3.0 / -4.0)).abs() < 1e-5);
         let t = attitude_from_virtual(f32::NAN, 0.0, 0.0, 0.35);
