@@ -35,7 +35,7 @@
 // Index loops over channels and rules read like (71); keep them.
 #![allow(clippy::needless_range_loop)]
 
-use crate::fuzzy::{Firing, Fis, Fis2x3, Fis4x3, FuzzyError, Reduction, RuleBase, TypeReducer};
+use crate::fuzzy::{Firing, Fis, Fis2x3, Fis4x3, FuzzyError, RuleBase, TypeReducer};
 use crate::math::clamp;
 use crate::params::Gains;
 
@@ -160,19 +160,17 @@ impl AdaptiveModel {
         // apart) and their input, so one firing serves both: the same bits as two `eval`s.
         debug_assert_eq!(self.f[m].rules, self.g[m].rules);
         let firing = self.f[m].rules.firing_scaled(&input);
-        match eval_shared(&mut self.f[m], &firing) {
-            Ok(red) => {
-                est.f_corr = red.y;
-                est.w_f = red.w;
-                self.last.f[m] = red.y;
+        match eval_shared(&mut self.f[m], &firing, &mut est.w_f) {
+            Ok(y) => {
+                est.f_corr = y;
+                self.last.f[m] = y;
             }
             Err(_) => est.ok = false,
         }
-        match eval_shared(&mut self.g[m], &firing) {
-            Ok(red) => {
-                est.rho = red.y;
-                est.w_g = red.w;
-                self.last.rho[m] = red.y;
+        match eval_shared(&mut self.g[m], &firing, &mut est.w_g) {
+            Ok(y) => {
+                est.rho = y;
+                self.last.rho[m] = y;
             }
             Err(_) => est.ok = false,
         }
@@ -202,21 +200,19 @@ impl AdaptiveModel {
         let firing4 = self.f7[0].rules.firing_scaled(&x4);
         let firing2 = self.b[0].rules.firing_scaled(&x2);
         for i in 0..2 {
-            match eval_shared(&mut self.f7[i], &firing4) {
-                Ok(red) => {
-                    est.f_corr[i] = red.y;
-                    est.w_f[i] = red.w;
-                    self.last.f7[i] = red.y;
+            match eval_shared(&mut self.f7[i], &firing4, &mut est.w_f[i]) {
+                Ok(y) => {
+                    est.f_corr[i] = y;
+                    self.last.f7[i] = y;
                 }
                 Err(_) => est.ok = false,
             }
         }
         for k in 0..4 {
-            match eval_shared(&mut self.b[k], &firing2) {
-                Ok(red) => {
-                    est.b_corr[k] = red.y;
-                    est.w_b[k] = red.w;
-                    self.last.b[k] = red.y;
+            match eval_shared(&mut self.b[k], &firing2, &mut est.w_b[k]) {
+                Ok(y) => {
+                    est.b_corr[k] = y;
+                    self.last.b[k] = y;
                 }
                 Err(_) => est.ok = false,
             }
@@ -328,14 +324,17 @@ impl AdaptiveModel {
     }
 }
 
-/// `fis` at a firing shared with its twins on the same rule base and input: the same bits as
-/// `fis.eval(x)`, and an error of the firing is every twin's error.
+/// `fis` at a firing shared with its twins on the same rule base and input: `y` and the mean
+/// basis (written into `w`, no reduction moved by value) are the same bits as `fis.eval(x)`'s,
+/// and an error of the firing is every twin's error. On an error `w` is unspecified (the
+/// estimate is then marked not ok and no law uses it).
 fn eval_shared<const I: usize, const M: usize, const N: usize>(
     fis: &mut Fis<I, M, N>,
     firing: &Result<Firing<N>, FuzzyError>,
-) -> Result<Reduction<N>, FuzzyError> {
+    w: &mut [f32; N],
+) -> Result<f32, FuzzyError> {
     match firing {
-        Ok(f) => fis.eval_firing(f),
+        Ok(f) => fis.eval_mean_into(f, w),
         Err(e) => Err(*e),
     }
 }

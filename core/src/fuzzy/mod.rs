@@ -6,6 +6,7 @@
 //! | (47)-(48) firing intervals, product t-norm | [`RuleBase::firing`], [`Firing`] |
 //! | (49)-(56) type reduction, KM listings | [`TypeReducer`], [`Reduction`], [`SortOrder`] |
 //! | (57) crisp output and mean basis `W` | [`Reduction::y`], [`Reduction::w`], [`Fis::eval`] |
+//! | (50)-(57) for a proportional FOU (lower = `c` upper) | [`Fis::eval_firing`] (automatic), [`WarmStart`] |
 //!
 //! A [`Fis`] bundles a rule base, its consequents `theta`, a type-reduction method and the sort
 //! order kept between steps: `eval(x)` gives `y`, `y_l`, `y_r` and the basis vectors the
@@ -24,10 +25,12 @@
 //!
 //! Errors are a small `Copy` enum, [`FuzzyError`]; nothing here panics or returns NaN.
 
+mod proportional;
 mod rule_base;
 mod sets;
 mod type_reduction;
 
+pub use proportional::WarmStart;
 pub use rule_base::{grid_firing, Firing, RuleBase};
 pub use sets::{uniform_partition, It2Gaussian};
 pub use type_reduction::{
@@ -85,9 +88,11 @@ pub struct Fis<const INPUTS: usize, const MFS: usize, const N: usize> {
     pub rules: RuleBase<INPUTS, MFS, N>,
     /// The crisp consequents `theta^L`, in rule order (56). The adaptive laws update these.
     pub theta: [f32; N],
-    /// The type-reduction method.
+    /// The type-reduction method for firings that are not proportional (the fast path is
+    /// chosen automatically for those that are; see [`Self::eval_firing`]).
     pub reducer: TypeReducer,
     order: SortOrder<N>,
+    warm: WarmStart,
 }
 
 /// 2 inputs x 3 sets = 9 rules.
@@ -114,6 +119,7 @@ impl<const INPUTS: usize, const MFS: usize, const N: usize> Fis<INPUTS, MFS, N> 
             theta,
             reducer,
             order,
+            warm: WarmStart::new(),
         })
     }
 
@@ -139,11 +145,68 @@ impl<const INPUTS: usize, const MFS: usize, const N: usize> Fis<INPUTS, MFS, N> 
     /// [`Self::eval`] with the firing already computed, for systems that share their rule base
     /// and input (the firing depends on nothing else): `f` must be
     /// `self.rules.firing_scaled(x)`, and then the result is the same bits as `eval(x)`.
+    ///
+    /// A proportional firing (`f.lower[i] == c * f.upper[i]` bit for bit with `c =
+    /// self.rules.lower_ratio()`, which [`RuleBase::firing_scaled`] gives) is reduced by the
+    /// fast path (module `proportional`), warm-started from this system's previous end points;
+    /// any other firing, and any case the fast path declines, by `self.reducer`.
     pub fn eval_firing(&mut self, f: &Firing<N>) -> Result<Reduction<N>, FuzzyError> {
+        let mut out = Reduction::zero();
+        self.eval_firing_into(f, &mut out)?;
+        Ok(out)
+    }
+
+    /// [`Self::eval_firing`] written into `out` (no 1 KB result moved by value); on an error
+    /// `out` is unspecified.
+    pub fn eval_firing_into(
+        &mut self,
+        f: &Firing<N>,
+        out: &mut Reduction<N>,
+    ) -> Result<(), FuzzyError> {
+        let c = self.rules.lower_ratio();
+        match proportional::reduce(&self.theta, &f.lower, &f.upper, c, &mut self.warm) {
+            Some(p) => {
+                p.write(&self.theta, &f.upper, out);
+                Ok(())
+            }
+            None => {
+                *out = self.reduce_general(f)?;
+                Ok(())
+            }
+        }
+    }
+
+    /// The crisp output `y` (57) and the mean basis `W`, written into `w`: what the adaptive
+    /// laws need, the same bits as `eval_firing(f)`'s `y` and `w`.
+    pub fn eval_mean_into(&mut self, f: &Firing<N>, w: &mut [f32; N]) -> Result<f32, FuzzyError> {
+        let c = self.rules.lower_ratio();
+        match proportional::reduce(&self.theta, &f.lower, &f.upper, c, &mut self.warm) {
+            Some(p) => {
+                p.mean_basis(&self.theta, &f.upper, w);
+                Ok(p.y)
+            }
+            None => {
+                let r = self.reduce_general(f)?;
+                *w = r.w;
+                Ok(r.y)
+            }
+        }
+    }
+
+    /// The general reducer, in its own frame: its scratch arrays (about 4 KB for 81 rules)
+    /// are on the stack only when it runs.
+    #[inline(never)]
+    fn reduce_general(&mut self, f: &Firing<N>) -> Result<Reduction<N>, FuzzyError> {
         self.reducer.reduce(&self.theta, f, &mut self.order)
     }
 
-    /// The sort order of `theta` as of the last evaluation.
+    /// The warm start of the fast path (the last fast answer's end points).
+    pub fn warm_start(&self) -> &WarmStart {
+        &self.warm
+    }
+
+    /// The sort order of `theta` as of the last evaluation by the general reducer (the fast path
+    /// needs none and leaves it as it was).
     pub fn order(&self) -> &SortOrder<N> {
         &self.order
     }

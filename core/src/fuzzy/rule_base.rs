@@ -118,6 +118,14 @@ impl<const INPUTS: usize, const MFS: usize, const N: usize> RuleBase<INPUTS, MFS
         self.lower_scale
     }
 
+    /// The ratio `c = lower_scale^INPUTS` of every rule's lower firing to its upper one (47)-(48)
+    /// with the product t-norm. The firings compute each lower bound as `c * upper` with this
+    /// `c`, bit for bit, which is what lets the type reduction detect a proportional firing
+    /// exactly ([`super::Fis::eval_firing`]).
+    pub fn lower_ratio(&self) -> f32 {
+        lower_ratio(self.lower_scale, INPUTS)
+    }
+
     /// The set indices `j_p` of rule `rule` (0-based), in input order.
     pub fn rule_sets(&self, rule: usize) -> [usize; INPUTS] {
         let mut digits = [0usize; INPUTS];
@@ -173,12 +181,30 @@ impl<const INPUTS: usize, const MFS: usize, const N: usize> RuleBase<INPUTS, MFS
     }
 
     /// Expands the per-input upper memberships into the rule products (48), and the lower
-    /// memberships `lower_scale * mu` into (47).
+    /// bounds (47) `prod_p (lower_scale mu_p) = lower_scale^INPUTS prod_p mu_p` as
+    /// [`Self::lower_ratio`] times the upper one (one rounding instead of `INPUTS`, and the
+    /// exact proportionality the fast type reduction checks).
     fn grid_products(&self, mu: &[[f32; MFS]; INPUTS]) -> Firing<N> {
         let mut f = Firing::<N>::zero();
-        expand(&mut f.upper, mu.as_flattened(), MFS, 1.0);
-        expand(&mut f.lower, mu.as_flattened(), MFS, self.lower_scale);
+        expand(&mut f.upper, mu.as_flattened(), MFS);
+        scale_into(&mut f.lower, &f.upper, self.lower_ratio());
         f
+    }
+}
+
+/// `lower_scale^inputs`, by repeated multiplication (the same bits wherever it is computed).
+fn lower_ratio(lower_scale: f32, inputs: usize) -> f32 {
+    let mut c = 1.0f32;
+    for _ in 0..inputs {
+        c *= lower_scale;
+    }
+    c
+}
+
+/// `lower[i] = c * upper[i]`.
+fn scale_into(lower: &mut [f32], upper: &[f32], c: f32) {
+    for (l, &u) in lower.iter_mut().zip(upper) {
+        *l = c * u;
     }
 }
 
@@ -190,7 +216,7 @@ fn check_inputs(x: &[f32]) -> Result<(), FuzzyError> {
     }
 }
 
-/// In-place grid expansion: `out[L] = prod_p (scale * mu[p * mfs + j_p(L)])`, first input most
+/// In-place grid expansion: `out[L] = prod_p mu[p * mfs + j_p(L)]`, first input most
 /// significant. Processing input `p` turns the `count` products of inputs `0..p` into
 /// `count * mfs` products; writing from the back never overwrites a product still to be read.
 ///
@@ -198,7 +224,7 @@ fn check_inputs(x: &[f32]) -> Result<(), FuzzyError> {
 /// [`RuleBase::new`], `grid_size` by [`grid_firing`]). The accesses go through `get` so that
 /// the firmware has no bounds-check panic: a grid larger than `out` (not reachable) stops the
 /// expansion, leaving `out` partly written.
-fn expand(out: &mut [f32], mu: &[f32], mfs: usize, scale: f32) {
+fn expand(out: &mut [f32], mu: &[f32], mfs: usize) {
     let Some(first) = out.first_mut() else {
         return;
     };
@@ -214,7 +240,7 @@ fn expand(out: &mut [f32], mu: &[f32], mfs: usize, scale: f32) {
                 return;
             };
             for (o, &m) in block.iter_mut().zip(row).rev() {
-                *o = base * (scale * m);
+                *o = base * m;
             }
         }
         count *= mfs;
@@ -278,8 +304,8 @@ pub fn grid_firing(
             }
         }
     }
-    expand(upper, &mu[..inputs * mfs], mfs, 1.0);
-    expand(lower, &mu[..inputs * mfs], mfs, lower_scale);
+    expand(upper, &mu[..inputs * mfs], mfs);
+    scale_into(lower, upper, lower_ratio(lower_scale, inputs));
     Ok(())
 }
 

@@ -245,6 +245,23 @@ pub struct Reduction<const N: usize> {
     pub w: [f32; N],
 }
 
+impl<const N: usize> Reduction<N> {
+    /// Every field zero (an output slot for [`super::Fis::eval_firing_into`]).
+    pub const fn zero() -> Self {
+        Self {
+            y_l: 0.0,
+            y_r: 0.0,
+            y: 0.0,
+            k_l: 0,
+            k_r: 0,
+            iterations: 0,
+            w_l: [0.0; N],
+            w_r: [0.0; N],
+            w: [0.0; N],
+        }
+    }
+}
+
 /// The scalar part of a reduction, returned by the slice-based entry point.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ReductionSummary {
@@ -285,17 +302,7 @@ impl TypeReducer {
         let mut b = [0.0f32; N];
         let mut idx = [0u16; N];
         let mut pos = [0u16; N];
-        let mut out = Reduction {
-            y_l: 0.0,
-            y_r: 0.0,
-            y: 0.0,
-            k_l: 0,
-            k_r: 0,
-            iterations: 0,
-            w_l: [0.0; N],
-            w_r: [0.0; N],
-            w: [0.0; N],
-        };
+        let mut out = Reduction::zero();
         let mut scratch = Scratch {
             th: &mut th,
             lo: &mut lo,
