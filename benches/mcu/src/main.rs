@@ -159,6 +159,7 @@ fn main() -> ! {
         notes: [[None; NOTES]; Item::COUNT],
     };
     workload::run_all(&mut fw, &traj, None);
+    trig_micromath(&mut fw, &traj);
     for item in Item::ALL {
         let i = item.index();
         let stats = fw.samples[i].stats();
@@ -171,7 +172,58 @@ fn main() -> ! {
         }
         out::json_item(item.name(), &stats, extra.as_str());
     }
+    trig_accuracy();
     out::exit(ok)
+}
+
+/// `micromath`'s `sin` and `cos` of each step's five angles (firmware only: the host example
+/// has no `micromath`), beside `workload::trig`'s libm and kernel items.
+fn trig_micromath(fw: &mut Firmware<'_>, traj: &Trajectory) {
+    use core::hint::black_box;
+    for i in 0..traj.len() {
+        let Some(s) = traj.step(i) else { break };
+        let a = workload::trig_angles(&s.measurement);
+        fw.measure(Item::TrigMicromath, || {
+            black_box(&a).map(|x| (micromath::F32(x).sin().0, micromath::F32(x).cos().0))
+        });
+    }
+}
+
+/// Accuracy of the three `sin`/`cos` implementations on this target against `libm`'s `f64`
+/// `sin`/`cos` of the same `f32` argument, over 8001 evenly spaced angles in `[-4, 4]` rad (the
+/// controller's range): largest absolute error and largest error in ulps of the result (where
+/// `|value| > 1e-3`).
+fn trig_accuracy() {
+    type SinCos = fn(f32) -> (f32, f32);
+    let ways: [(&str, SinCos); 3] = [
+        ("libm", |x| (libm::sinf(x), libm::cosf(x))),
+        ("kernel", mmuav_core::trig::sin_cos),
+        ("micromath", |x| {
+            (micromath::F32(x).sin().0, micromath::F32(x).cos().0)
+        }),
+    ];
+    for (name, f) in ways {
+        let (mut abs, mut ulps) = (0.0f64, 0.0f64);
+        for k in 0..=8000 {
+            let x = -4.0 + k as f32 * 1e-3;
+            let (s, c) = f(x);
+            for (got, exact) in [(s, libm::sin(x as f64)), (c, libm::cos(x as f64))] {
+                let e = libm::fabs(got as f64 - exact);
+                abs = abs.max(e);
+                if libm::fabs(exact) > 1e-3 {
+                    // ulp of f32 at |exact|: 2^(floor(log2 |exact|) - 23)
+                    let ulp = libm::exp2(libm::floor(libm::log2(libm::fabs(exact))) - 23.0);
+                    ulps = ulps.max(e / ulp);
+                }
+            }
+        }
+        out::print(format_args!(
+            "{{\"item\":\"trig_accuracy\",\"implementation\":\"{}\",\"max_abs_error\":{},\"max_ulp\":{}}}\n",
+            name,
+            Sci(abs as f32),
+            Sci(ulps as f32)
+        ));
+    }
 }
 
 /// A small fixed buffer for the extra JSON fields of one item.

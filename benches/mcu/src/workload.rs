@@ -12,7 +12,7 @@ use core::hint::black_box;
 
 use mmuav_core::allocation::RotorAllocator;
 use mmuav_core::controller::{Controller, Variant};
-use mmuav_core::fuzzy::{Firing, RuleBase, SortOrder, TypeReducer};
+use mmuav_core::fuzzy::{Firing, Fis, RuleBase, SortOrder, TypeReducer};
 use mmuav_core::observer::DisturbanceObserver;
 use mmuav_core::params::ControllerConfig;
 use mmuav_core::signals::{Command, Measurement, Reference};
@@ -51,13 +51,20 @@ pub enum Item {
     ReduceKmN81Worst,
     ReduceEkmN81Worst,
     ReduceExactN81Worst,
+    ReducePropN9,
+    ReducePropN81,
+    ReducePropN9Worst,
+    ReducePropN81Worst,
+    TrigLibm,
+    TrigKernel,
+    TrigMicromath,
     Allocation,
     AllocationWorst,
 }
 
 impl Item {
     /// Every item, in output order.
-    pub const ALL: [Item; 28] = [
+    pub const ALL: [Item; 35] = [
         Item::CsmcStep,
         Item::AdaptiveT2Step,
         Item::Pt2fasmcStep,
@@ -84,6 +91,13 @@ impl Item {
         Item::ReduceKmN81Worst,
         Item::ReduceEkmN81Worst,
         Item::ReduceExactN81Worst,
+        Item::ReducePropN9,
+        Item::ReducePropN81,
+        Item::ReducePropN9Worst,
+        Item::ReducePropN81Worst,
+        Item::TrigLibm,
+        Item::TrigKernel,
+        Item::TrigMicromath,
         Item::Allocation,
         Item::AllocationWorst,
     ];
@@ -124,6 +138,13 @@ impl Item {
             Item::ReduceKmN81Worst => "reduce_km_n81_worst",
             Item::ReduceEkmN81Worst => "reduce_ekm_n81_worst",
             Item::ReduceExactN81Worst => "reduce_exact_n81_worst",
+            Item::ReducePropN9 => "reduce_prop_n9",
+            Item::ReducePropN81 => "reduce_prop_n81",
+            Item::ReducePropN9Worst => "reduce_prop_n9_worst",
+            Item::ReducePropN81Worst => "reduce_prop_n81_worst",
+            Item::TrigLibm => "trig_libm_sincos",
+            Item::TrigKernel => "trig_kernel_sincos",
+            Item::TrigMicromath => "trig_micromath_sincos",
             Item::Allocation => "allocation",
             Item::AllocationWorst => "allocation_worst",
         }
@@ -371,25 +392,37 @@ pub fn worst_steps<P: Probe>(p: &mut P, traj: &Trajectory) {
 /// Lower/upper ratio of the rule bases measured here (the controller's own systems use theirs).
 const LOWER_SCALE: f32 = 0.6;
 
-fn fuzzy_items(n: usize) -> (Item, [Item; 3], [Item; 3]) {
+fn fuzzy_items(n: usize) -> (Item, [Item; 4], [Item; 4]) {
     if n == 9 {
         (
             Item::FiringN9,
-            [Item::ReduceKmN9, Item::ReduceEkmN9, Item::ReduceExactN9],
+            [
+                Item::ReduceKmN9,
+                Item::ReduceEkmN9,
+                Item::ReduceExactN9,
+                Item::ReducePropN9,
+            ],
             [
                 Item::ReduceKmN9Worst,
                 Item::ReduceEkmN9Worst,
                 Item::ReduceExactN9Worst,
+                Item::ReducePropN9Worst,
             ],
         )
     } else {
         (
             Item::FiringN81,
-            [Item::ReduceKmN81, Item::ReduceEkmN81, Item::ReduceExactN81],
+            [
+                Item::ReduceKmN81,
+                Item::ReduceEkmN81,
+                Item::ReduceExactN81,
+                Item::ReducePropN81,
+            ],
             [
                 Item::ReduceKmN81Worst,
                 Item::ReduceEkmN81Worst,
                 Item::ReduceExactN81Worst,
+                Item::ReducePropN81Worst,
             ],
         )
     }
@@ -427,7 +460,10 @@ fn theta<const N: usize>(rng: &mut Rng) -> [f32; N] {
 
 /// Firing intervals and every type reducer on the trajectory's inputs (a persistent sort
 /// order, fixed consequents), then on random problems (fresh order, random consequents and
-/// intervals) searched for the most work.
+/// intervals) searched for the most work. The proportional fast path (`reduce_prop_*`) runs
+/// through `Fis::eval_firing` on the rule base's own (proportional) firing: warm-started along
+/// the trajectory, cold (a fresh system) on the random problems, whose upper firings are the
+/// random ones and lower = `c` upper.
 pub fn fuzzy<P: Probe, const INPUTS: usize, const N: usize>(p: &mut P, traj: &Trajectory) {
     let (firing_item, items, worst) = fuzzy_items(N);
     let Ok(rb) = RuleBase::<INPUTS, 3, N>::uniform([(-1.0, 1.0); INPUTS], LOWER_SCALE) else {
@@ -435,6 +471,9 @@ pub fn fuzzy<P: Probe, const INPUTS: usize, const N: usize>(p: &mut P, traj: &Tr
     };
     let mut rng = Rng::new(0xF022_0000 ^ N as u32);
     let th: [f32; N] = theta(&mut rng);
+    let Ok(mut fis) = Fis::<INPUTS, 3, N>::new(rb, th, TypeReducer::Exact) else {
+        return;
+    };
     let mut orders = [
         SortOrder::<N>::new(),
         SortOrder::<N>::new(),
@@ -456,6 +495,29 @@ pub fn fuzzy<P: Probe, const INPUTS: usize, const N: usize>(p: &mut P, traj: &Tr
             let order = &mut orders[k];
             if let Ok(out) = p.measure(items[k], || red.reduce(black_box(&th), &f, order)) {
                 p.note(items[k], "iterations_max", out.iterations, Keep::Max);
+            }
+        }
+        let fs = rb.firing_scaled(&x);
+        if let (true, Ok(fs)) = (p.wants(items[3]), fs) {
+            if let Ok(out) = p.measure(items[3], || fis.eval_firing(black_box(&fs))) {
+                p.note(items[3], "passes_max", out.iterations, Keep::Max);
+            }
+        }
+    }
+    if p.wants(worst[3]) {
+        let c = rb.lower_ratio();
+        let mut rng = Rng::new(0xBAD0_0000 ^ (N as u32) ^ (3 << 8));
+        for draw in 0..WORST_DRAWS {
+            let th: [f32; N] = theta(&mut rng);
+            let mut f = random_firing::<N>(&mut rng, draw);
+            for (l, &u) in f.lower.iter_mut().zip(&f.upper) {
+                *l = c * u;
+            }
+            let Ok(mut fresh) = Fis::<INPUTS, 3, N>::new(rb, th, TypeReducer::Exact) else {
+                continue;
+            };
+            if let Ok(out) = p.measure(worst[3], || fresh.eval_firing(black_box(&f))) {
+                p.note(worst[3], "passes_max", out.iterations, Keep::Max);
             }
         }
     }
@@ -630,6 +692,41 @@ pub fn observer<P: Probe>(p: &mut P, traj: &Trajectory) {
     }
 }
 
+/// Angles whose `sin` and `cos` one trig item computes per call: the trajectory's attitude and
+/// joint angles.
+pub const TRIG_ANGLES: usize = 5;
+
+/// The step's angles for the trig items.
+pub fn trig_angles(m: &Measurement) -> [f32; TRIG_ANGLES] {
+    [
+        m.attitude[0],
+        m.attitude[1],
+        m.attitude[2],
+        m.joint[0],
+        m.joint[1],
+    ]
+}
+
+/// `sin` and `cos` of each step's five angles: `libm::sinf` + `libm::cosf`, and the core's
+/// `f32` kernel `mmuav_core::trig::sin_cos` (one reduction for both). The firmware adds
+/// `micromath` (`trig_micromath_sincos`, firmware only).
+pub fn trig<P: Probe>(p: &mut P, traj: &Trajectory) {
+    for i in 0..traj.len() {
+        let Some(s) = traj.step(i) else { break };
+        let a = trig_angles(&s.measurement);
+        if p.wants(Item::TrigLibm) {
+            p.measure(Item::TrigLibm, || {
+                black_box(&a).map(|x| (libm::sinf(x), libm::cosf(x)))
+            });
+        }
+        if p.wants(Item::TrigKernel) {
+            p.measure(Item::TrigKernel, || {
+                black_box(&a).map(mmuav_core::trig::sin_cos)
+            });
+        }
+    }
+}
+
 /// Everything, in [`Item::ALL`] order where the data allow.
 pub fn run_all<P: Probe>(
     p: &mut P,
@@ -643,6 +740,7 @@ pub fn run_all<P: Probe>(
     observer(p, traj);
     fuzzy::<P, 2, 9>(p, traj);
     fuzzy::<P, 4, 81>(p, traj);
+    trig(p, traj);
     allocation(p, traj);
     eq
 }
