@@ -20,7 +20,7 @@ use crate::math::clamp;
 use crate::model::{inverse2, mul2, Mat2, NominalModel};
 use crate::signals::{Command, Diagnostics, Measurement, Reference, Status};
 use crate::sliding::{boundary_distance, wrap_angle, SlidingState, SlidingSurface};
-use crate::virtual_control::{attitude_from_virtual, virtual_from_attitude};
+use crate::virtual_control::{attitude_from_virtual_sc, virtual_from_attitude_sc};
 
 /// The law of one scalar channel at one step.
 #[derive(Debug, Clone, Copy, Default)]
@@ -247,7 +247,7 @@ impl Controller {
                 u: divide_gain(v, g_hat, 1e-3).0,
             };
         }
-        let tilt = attitude_from_virtual(laws[0].u, laws[1].u, m.attitude[2], g.tilt_max);
+        let tilt = attitude_from_virtual_sc(laws[0].u, laws[1].u, nom.attitude[2], g.tilt_max);
         if tilt.limited {
             status.insert(Status::TILT_LIMITED);
         }
@@ -386,9 +386,8 @@ impl Controller {
     ) {
         let g = self.cfg.gains;
         let mt = self.cfg.physical.total_mass();
-        let [phi, theta, psi] = m.attitude;
         let vel = channel_velocities(m);
-        let applied_v = virtual_from_attitude(phi, theta, psi);
+        let applied_v = virtual_from_attitude_sc(&nom.attitude);
         let applied = [
             a.achieved[0],
             a.achieved[1],
