@@ -224,21 +224,52 @@ impl Controller {
             status.insert(Status::ADAPTATION_FROZEN);
             self.safe_command(status)
         } else {
-            let backup = (self.fuzzy, self.obs, self.obs_arm, self.filters);
+            // No per-step backup of the state (3.4 KB copied every step before): the inputs are
+            // finite (checked above), every adaptive parameter is projected onto its box after
+            // each law step, the observers and filters are stable linear filters of finite
+            // inputs, and the type reductions return typed errors instead of NaN. A non-finite
+            // value can then only come from an overflow inside this step; it is detected here
+            // (the command, and for the fuzzy variants the parameters, which are all the
+            // fuzzy state that lasts: one scan of the 306 consequents), and what is not finite
+            // is rebuilt: the fuzzy systems when a parameter is not finite (what they learnt is
+            // kept otherwise), the observers and command filters always (they re-converge in a
+            // fraction of a second). The safe command goes out. `core/tests/any_input.rs` holds
+            // the promise (finite command, recovery after any bad input).
             let cmd = self.regular_step(dt, m, r, status);
-            if cmd.is_finite() && self.fuzzy.is_finite() {
+            let fuzzy_ok = !self.variant.uses_fuzzy() || self.fuzzy.is_finite();
+            if cmd.is_finite() && fuzzy_ok {
                 self.last_good = *m;
                 self.tau_prev = cmd.tau;
                 self.last_thrust = cmd.u[3];
                 cmd
             } else {
-                // should not happen: undo this step's state changes, output the safe command
-                (self.fuzzy, self.obs, self.obs_arm, self.filters) = backup;
+                self.recover_from_numeric_fault(fuzzy_ok);
                 self.safe_command(status | Status::NUMERIC_FAULT | Status::ADAPTATION_FROZEN)
             }
         };
         self.log_transitions(cmd.status);
         cmd
+    }
+
+    /// After a non-finite value in a regular step (not reachable for checked inputs; see
+    /// `step`): rebuild the fuzzy systems unless `fuzzy_ok`, reset the observers and the
+    /// command filters. Out of line: its temporary model stays off the step's stack.
+    #[cold]
+    #[inline(never)]
+    fn recover_from_numeric_fault(&mut self, fuzzy_ok: bool) {
+        if !fuzzy_ok {
+            if let Ok(f) = AdaptiveModel::new(
+                self.variant.lower_scale(self.cfg.gains.lower_scale),
+                self.cfg.reducer,
+            ) {
+                self.fuzzy = f;
+            }
+        }
+        self.obs.reset();
+        self.obs_arm.reset();
+        for f in self.filters.iter_mut() {
+            f.reset();
+        }
     }
 
     fn log_transitions(&mut self, now: Status) {
