@@ -11,7 +11,11 @@ use mmuav_core::signals::{Measurement, Reference, Status};
 use proptest::prelude::*;
 
 /// A scalar a sensor or a caller might send: mostly plausible, sometimes absurd or non-finite.
-fn scalar() -> impl Strategy<Value = f32> {
+///
+/// Boxed, like [`measurement`] and [`reference`]: unboxed, the nested strategy types build
+/// their value trees in stack frames that overflow a test thread's 2 MiB in the unoptimised
+/// (dev) profile, inside proptest, before the controller runs at all.
+fn scalar() -> BoxedStrategy<f32> {
     prop_oneof![
         6 => -3.0f32..3.0,
         2 => -1e4f32..1e4,
@@ -19,13 +23,14 @@ fn scalar() -> impl Strategy<Value = f32> {
         1 => prop_oneof![Just(f32::NAN), Just(f32::INFINITY), Just(f32::NEG_INFINITY)],
         1 => prop_oneof![Just(0.0f32), Just(-0.0), Just(f32::MIN_POSITIVE), Just(1e-38)],
     ]
+    .boxed()
 }
 
-fn arr<const N: usize>() -> impl Strategy<Value = [f32; N]> {
-    proptest::array::uniform(scalar())
+fn arr<const N: usize>() -> BoxedStrategy<[f32; N]> {
+    proptest::array::uniform(scalar()).boxed()
 }
 
-fn measurement() -> impl Strategy<Value = Measurement> {
+fn measurement() -> BoxedStrategy<Measurement> {
     (
         arr::<3>(),
         arr::<3>(),
@@ -44,9 +49,10 @@ fn measurement() -> impl Strategy<Value = Measurement> {
                 joint_rate,
             },
         )
+        .boxed()
 }
 
-fn reference() -> impl Strategy<Value = Reference> {
+fn reference() -> BoxedStrategy<Reference> {
     (
         (arr::<3>(), arr::<3>(), arr::<3>()),
         (scalar(), scalar(), scalar()),
@@ -69,6 +75,7 @@ fn reference() -> impl Strategy<Value = Reference> {
                 joint_acceleration,
             },
         )
+        .boxed()
 }
 
 fn dt() -> impl Strategy<Value = f32> {
