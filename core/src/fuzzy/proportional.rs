@@ -12,6 +12,11 @@
 //!
 //! `y = sum_i w_i u_i theta_i / sum_i w_i u_i`, `w_i = 1` or `c` by the class (50)-(51),
 //!
+//! computed from the sums `N_b`, `D_b` of `u theta` and `u` over the rules below the
+//! threshold and `N_a`, `D_a` over the others: `y_l = (N_b + c N_a) / (D_b + c D_a)`,
+//! `y_r = (c N_b + N_a) / (c D_b + D_a)` (one multiply and two adds per rule and pass; no
+//! difference of totals, so no cancellation),
+//!
 //! and stop when the class of `y` is the class of `t` (the counts `#{theta_i < t}` and
 //! `#{theta_i < y}` are equal: threshold sets are nested, so equal counts are equal sets, and
 //! the next ratio would be the same bits). No sort is needed, and the basis vectors (53)-(57)
@@ -41,9 +46,11 @@
 //!
 //! # Accuracy (against the f64 brute force on the same f32 inputs)
 //!
-//! Each ratio is the same recursive sum as the general reducers' direct evaluation, so it errs
-//! by at most `(2M + 1) u max|theta|` (`M <= N` firing rules, `u = 2^-24`), and the optimal
-//! partition is found up to rules whose `theta_i` lies within that of `y`. So
+//! The four recursive sums each err by at most `M u` relative to the sums of their absolute
+//! terms (`M <= N` firing rules, `u = 2^-24`), and combining them adds three roundings, so a
+//! ratio errs by at most about `(2M + 3) u max|theta|` (the general reducers' direct
+//! evaluation: `(2M + 1) u`); the optimal partition is found up to rules whose `theta_i` lies
+//! within that of `y`, which move the ratio by a second-order amount. So
 //!
 //! `|y_l - y_l_f64| <= (6N + 3) u max|theta|` and the same for `y_r`,
 //!
@@ -103,21 +110,37 @@ pub(crate) struct Proportional {
     pub passes: u32,
 }
 
-/// One ratio pass at threshold `t`: `(ratio, #{theta_i < t})`. `below` is the weight of the
-/// rules under the threshold (1 for `y_l`, `c` for `y_r`), `above` that of the others.
+/// The sums over the rules below the threshold `t` and over the others, and the count
+/// below: `([sum_b u theta, sum_b u, sum_a u theta, sum_a u], #{theta_i < t})`. Two separate
+/// recursive sums, no difference of totals: no cancellation, whatever `c`.
 #[inline(always)]
-fn ratio_at(theta: &[f32], upper: &[f32], t: f32, below: f32, above: f32) -> (f32, f32, usize) {
-    let mut num = 0.0f32;
-    let mut den = 0.0f32;
-    let mut n = 0usize;
+fn split_sums(theta: &[f32], upper: &[f32], t: f32) -> ([f32; 4], usize) {
+    let (mut nb, mut db, mut na, mut da, mut n) = (0.0f32, 0.0f32, 0.0f32, 0.0f32, 0usize);
     for (&th, &u) in theta.iter().zip(upper) {
-        let is_below = th < t;
-        n += is_below as usize;
-        let f = u * if is_below { below } else { above };
-        num += f * th;
-        den += f;
+        let p = u * th;
+        if th < t {
+            nb += p;
+            db += u;
+            n += 1;
+        } else {
+            na += p;
+            da += u;
+        }
     }
-    (num / den, den, n)
+    ([nb, db, na, da], n)
+}
+
+/// The ratio (50) for `y_l` (`left`: the rules below take `u`, the others `c u`) or (51) for
+/// `y_r` (the rules below take `c u`) from the split sums: `(ratio, denominator)`.
+#[inline(always)]
+fn split_ratio(sums: [f32; 4], c: f32, left: bool) -> (f32, f32) {
+    let [nb, db, na, da] = sums;
+    let (num, den) = if left {
+        (nb + c * na, db + c * da)
+    } else {
+        (c * nb + na, c * db + da)
+    };
+    (num / den, den)
 }
 
 #[inline(always)]
@@ -128,13 +151,11 @@ fn count_below(theta: &[f32], t: f32) -> usize {
 /// One end point by the warm-started KM/Newton iteration (see the module doc), continuing from
 /// a first ratio pass at threshold `t` that gave `(y, den, n)`. Returns `(y, threshold,
 /// denominator, #{theta_i < threshold}, ratio passes)`.
-#[allow(clippy::too_many_arguments)]
 fn solve_end(
     theta: &[f32],
     upper: &[f32],
     first: (f32, f32, f32, usize),
-    below: f32,
-    above: f32,
+    c: f32,
     left: bool,
 ) -> (f32, f32, f32, usize, u32) {
     let cap = theta.len() as u32 + 1;
@@ -144,7 +165,9 @@ fn solve_end(
     // NaN (a degenerate denominator) ends the search: the caller then takes the general path.
     while y.is_finite() && count_below(theta, y) != n && passes < cap {
         t = y;
-        (y, den, n) = ratio_at(theta, upper, t, below, above);
+        let (sums, k) = split_sums(theta, upper, t);
+        (y, den) = split_ratio(sums, c, left);
+        n = k;
         passes += 1;
         let better = if left { y < best.0 } else { y > best.0 };
         if better || best.0.is_nan() {
@@ -170,30 +193,40 @@ pub(crate) fn reduce(
     // points is the type-1 mean `sum u theta / sum u`, which lies between y_l and y_r.
     let start = |w: f32| if w.is_finite() { w } else { f32::INFINITY };
     let (tl, tr) = (start(warm.y[0]), start(warm.y[1]));
-    // Pass 0, fused: the proportionality check and the first ratio pass of both end points.
-    let (mut nl, mut dl, mut kl) = (0.0f32, 0.0f32, 0usize);
-    let (mut nr, mut dr, mut kr) = (0.0f32, 0.0f32, 0usize);
+    // Pass 0, fused: the proportionality check and the split sums of both end points' first
+    // ratio.
+    let (mut l4, mut r4) = ([0.0f32; 4], [0.0f32; 4]);
+    let (mut kl, mut kr) = (0usize, 0usize);
     let mut proportional = true;
     for ((&th, &l), &u) in theta.iter().zip(lower).zip(upper) {
         // NaN fails both comparisons; an infinite `u` makes a sum infinite (checked below).
         proportional &= u >= 0.0 && l == c * u;
-        let bl = th < tl;
-        kl += bl as usize;
-        let fl = u * if bl { 1.0 } else { c };
-        nl += fl * th;
-        dl += fl;
-        let br = th < tr;
-        kr += br as usize;
-        let fr = u * if br { c } else { 1.0 };
-        nr += fr * th;
-        dr += fr;
+        let p = u * th;
+        if th < tl {
+            l4[0] += p;
+            l4[1] += u;
+            kl += 1;
+        } else {
+            l4[2] += p;
+            l4[3] += u;
+        }
+        if th < tr {
+            r4[0] += p;
+            r4[1] += u;
+            kr += 1;
+        } else {
+            r4[2] += p;
+            r4[3] += u;
+        }
     }
+    let (yl0, dl0) = split_ratio(l4, c, true);
+    let (yr0, dr0) = split_ratio(r4, c, false);
     // Both denominators lie in [c sum u, sum u]: finite and not tiny keeps every sum normal.
-    if !(proportional && dl >= SUM_MIN && dr >= SUM_MIN && dl.is_finite() && dr.is_finite()) {
+    if !(proportional && dl0 >= SUM_MIN && dr0 >= SUM_MIN && dl0.is_finite() && dr0.is_finite()) {
         return None;
     }
-    let (yl, t_l, den_l, k_l, pl) = solve_end(theta, upper, (nl / dl, tl, dl, kl), 1.0, c, true);
-    let (yr, t_r, den_r, k_r, pr) = solve_end(theta, upper, (nr / dr, tr, dr, kr), c, 1.0, false);
+    let (yl, t_l, den_l, k_l, pl) = solve_end(theta, upper, (yl0, tl, dl0, kl), c, true);
+    let (yr, t_r, den_r, k_r, pr) = solve_end(theta, upper, (yr0, tr, dr0, kr), c, false);
     if !(yl.is_finite() && yr.is_finite()) {
         return None;
     }
