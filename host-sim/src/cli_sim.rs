@@ -110,7 +110,6 @@ pub fn compare(a: CompareArgs) -> Result<(), String> {
     )
     .map_err(|e| e.to_string())?;
     print!("{}", tables(&summary, sc.dt()));
-    print!("\n{}", runner::timing_lines(&summary, sc.dt()));
     if !a.no_plots {
         draw_plots(&a.out)?;
     }

@@ -12,36 +12,6 @@ use std::io::IsTerminal;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-/// Simulated seconds per wall-clock second of a run (`duration / wall`; infinite for a run
-/// too short to time).
-pub fn real_time_factor(simulated_s: f64, wall_s: f64) -> f64 {
-    if wall_s > 0.0 {
-        simulated_s / wall_s
-    } else {
-        f64::INFINITY
-    }
-}
-
-/// One line per controller of `summary`: steps, wall time of its run and real-time factor
-/// (the runs of a `compare` are timed each on its own thread, in parallel).
-pub fn timing_lines(summary: &Summary, dt: f64) -> String {
-    use std::fmt::Write;
-    let mut o =
-        String::from("Real-time factor (simulated s / wall s, each run on its own thread)\n");
-    for (name, c) in &summary.controllers {
-        let simulated = c.steps as f64 * dt;
-        let _ = writeln!(
-            o,
-            "{name:<24} {:>8} steps {:>8.3} s wall {:>8.0}x{}",
-            c.steps,
-            c.wall_s,
-            real_time_factor(simulated, c.wall_s),
-            if c.diverged { " (diverged)" } else { "" }
-        );
-    }
-    o
-}
-
 /// Why a run could not be done.
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
@@ -134,7 +104,8 @@ pub fn run_controller(
 /// nothing but the scenario, and each writes its own sub-directory), write their files and
 /// `dir/summary.json`. The results do not depend on the order or the thread count. With more
 /// than one controller the per-run progress bars are off (they would overwrite each other);
-/// [`timing_lines`] gives each run's wall time and real-time factor afterwards.
+/// `compare`'s tables give each run's wall time and real-time factor afterwards (each run is
+/// timed on its own thread).
 pub fn compare(
     scenario: &Scenario,
     variants: &[Variant],
