@@ -312,13 +312,22 @@ impl RotorAllocator {
     fn yaw_extremes(&self, k: &[f32; 3]) -> Option<([f32; 6], [f32; 6])> {
         const ROWS: [usize; 3] = [0, 1, 3];
         let slack = 1e-5 * self.f_max;
-        let col = |i: usize| ROWS.map(|r| self.a[r][i] * self.eff[i]);
+        // Rotor indices here are all below 6 (loop ranges, and `others` holds the complement
+        // of a basis); `min(5)` and `get` only restate that without a bounds-check panic path
+        // in the firmware (`benches/mcu/check-panics.sh`). The same bits.
+        let col = |i: usize| {
+            let i = i.min(5);
+            ROWS.map(|r| self.a[r][i] * self.eff[i])
+        };
         let mut best: Option<(f32, [f32; 6], f32, [f32; 6])> = None;
         for b0 in 0..6 {
             for b1 in b0 + 1..6 {
                 for b2 in b1 + 1..6 {
                     let basis = [b0, b1, b2];
-                    if basis.iter().any(|&i| self.eff[i] <= 0.0) {
+                    if basis
+                        .iter()
+                        .any(|&i| self.eff.get(i).is_none_or(|&e| e <= 0.0))
+                    {
                         continue;
                     }
                     let Some(inv) = inverse3([col(b0), col(b1), col(b2)]) else {
@@ -329,7 +338,9 @@ impl RotorAllocator {
                         let mut n = 0;
                         for i in 0..6 {
                             if !basis.contains(&i) {
-                                o[n] = i;
+                                if let Some(slot) = o.get_mut(n) {
+                                    *slot = i;
+                                }
                                 n += 1;
                             }
                         }
@@ -339,6 +350,7 @@ impl RotorAllocator {
                         let mut f = [0.0f32; 6];
                         let mut skip = false;
                         for (j, &i) in others.iter().enumerate() {
+                            let i = i.min(5);
                             if bounds & (1 << j) != 0 {
                                 if self.eff[i] <= 0.0 {
                                     skip = true; // a failed rotor stays at 0
@@ -351,6 +363,7 @@ impl RotorAllocator {
                         }
                         let mut t = *k;
                         for &i in &others {
+                            let i = i.min(5);
                             let c = col(i);
                             for r in 0..3 {
                                 t[r] -= c[r] * f[i];
@@ -358,6 +371,7 @@ impl RotorAllocator {
                         }
                         let mut inside = true;
                         for (j, &i) in basis.iter().enumerate() {
+                            let i = i.min(5);
                             let v = inv[j][0] * t[0] + inv[j][1] * t[1] + inv[j][2] * t[2];
                             if !(v >= -slack && v <= self.f_max + slack) {
                                 inside = false;
