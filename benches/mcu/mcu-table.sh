@@ -40,6 +40,9 @@ for d in mcu:
     if d["item"] == "host_equality":
         print(f"host equality {d['variant']}: {d['compared']} words, {d['bit_identical']} bit-identical, "
               f"{d['failed']} outside tolerance, max |diff| {d['max_abs_diff']}: {'PASS' if d['pass'] else 'FAIL'}")
+    elif d["item"] == "trig_accuracy":
+        print(f"sin/cos accuracy {d['implementation']} (8001 angles in [-4, 4] rad, against f64): "
+              f"max |error| {d['max_abs_error']}, max ulp {d['max_ulp']} (where |value| > 1e-3)")
     elif d["item"] in ("memory", "stack"):
         print(d["item"] + ": " + ", ".join(f"{k} {v}" for k, v in d.items() if k != "item"))
 print()
