@@ -19,6 +19,9 @@ pub struct RunArgs {
     /// Output directory (DIR/<controller>/timeseries.csv, events.csv, DIR/summary.json).
     #[arg(long, short)]
     pub out: PathBuf,
+    /// Also write DIR/<controller>/flight.tlog, the run as a MAVLink telemetry log.
+    #[arg(long)]
+    pub tlog: bool,
 }
 
 /// Arguments of `mmuav-sim compare`.
@@ -32,6 +35,9 @@ pub struct CompareArgs {
     /// Do not draw the plots.
     #[arg(long)]
     pub no_plots: bool,
+    /// Also write DIR/<controller>/flight.tlog for each controller (MAVLink telemetry logs).
+    #[arg(long)]
+    pub tlog: bool,
 }
 
 /// Arguments of `mmuav-sim plot`.
@@ -81,7 +87,16 @@ pub fn run(a: RunArgs) -> Result<(), String> {
         .insert(a.controller.name().to_string(), s.clone());
     output::write_summary(&path, &summary).map_err(|e| e.to_string())?;
     print_run(a.controller.name(), &s);
+    if a.tlog {
+        write_tlog(&a.out.join(a.controller.name()))?;
+    }
     println!("wrote {}", a.out.display());
+    Ok(())
+}
+
+fn write_tlog(dir: &Path) -> Result<(), String> {
+    let n = mmuav_sim::tlog::write_run(dir)?;
+    println!("wrote {n} frames to {}", dir.join("flight.tlog").display());
     Ok(())
 }
 
@@ -112,6 +127,11 @@ pub fn compare(a: CompareArgs) -> Result<(), String> {
     print!("{}", tables(&summary, sc.dt()));
     if !a.no_plots {
         draw_plots(&a.out)?;
+    }
+    if a.tlog {
+        for v in Variant::ALL {
+            write_tlog(&a.out.join(v.name()))?;
+        }
     }
     println!("wrote {}", a.out.display());
     Ok(())

@@ -11,6 +11,7 @@
 //! - [`output`]: the run output files (`timeseries.csv`, `events.csv`, `summary.json`).
 //! - [`plots`]: the paper's figures (PNG, SVG) drawn from the run output files.
 //! - [`runner`]: whole runs of one controller or all of them.
+//! - [`tlog`]: a run as a MAVLink telemetry log (`--tlog`).
 
 pub mod faults;
 pub mod metrics;
@@ -20,3 +21,4 @@ pub mod plots;
 pub mod runner;
 pub mod scenario;
 pub mod sim;
+pub mod tlog;

@@ -15,6 +15,7 @@
 //! - [`vehicle`]: the small trait the gateway drives; [`sim_vehicle`] implements it over
 //!   `mmuav_sim::sim::Simulation`.
 //! - [`runner`]: the paced loop.
+//! - [`tlog`]: the flight log (`--tlog`), in the `.tlog` format ground tools read.
 //!
 //! Every message sent and accepted, with ids and rates, is listed in `docs/mavlink.md`.
 #![forbid(unsafe_code)]
@@ -28,4 +29,5 @@ pub mod mission;
 pub mod runner;
 pub mod sim_vehicle;
 pub mod streams;
+pub mod tlog;
 pub mod vehicle;

@@ -3,6 +3,7 @@
 //! ```text
 //! mmuav-gateway sitl [--scenario FILE] [--speed X|max] [--gcs CONN] [--offboard CONN]
 //!                    [--signing-key FILE] [--home LAT,LON,ALT] [--rate NAME=HZ]...
+//!                    [--tlog FILE]
 //! ```
 //! See `docs/mavlink.md`.
 
@@ -20,6 +21,7 @@ use mmuav_gateway::link::{Link, LinkSpec};
 use mmuav_gateway::runner::{self, Speed};
 use mmuav_gateway::sim_vehicle::{SimVehicle, DEFAULT_SCENARIO};
 use mmuav_gateway::streams::{Scheduler, Stream};
+use mmuav_gateway::tlog::Tlog;
 use mmuav_sim::scenario::Scenario;
 
 #[derive(Parser, Debug)]
@@ -81,6 +83,10 @@ struct SitlArgs {
     /// redistributes; by default only the plant knows.
     #[arg(long)]
     tell_controller: bool,
+    /// Write every frame sent to FILE in the .tlog format (MAVProxy's and QGroundControl's
+    /// telemetry log: pymavlink, MAVExplorer, PlotJuggler open it).
+    #[arg(long, value_name = "FILE")]
+    tlog: Option<PathBuf>,
     /// Stop after this much simulated time, s (default: run until Ctrl-C / SIGTERM).
     #[arg(long)]
     duration: Option<f64>,
@@ -191,7 +197,19 @@ fn sitl(a: SitlArgs) -> Result<(), String> {
         if a.signing_key.is_some() { "on" } else { "off" },
         link_list.join(", ")
     );
-    let report = runner::run(&mut vehicle, &mut gw, &mut links, speed, a.duration, &stop);
+    let mut tlog = match &a.tlog {
+        Some(p) => Some(Tlog::create(p).map_err(|e| format!("--tlog: {e}"))?),
+        None => None,
+    };
+    let report = runner::run_logged(
+        &mut vehicle,
+        &mut gw,
+        &mut links,
+        speed,
+        a.duration,
+        &stop,
+        tlog.as_mut(),
+    );
     let c = gw.counters();
     eprintln!(
         "mmuav-gateway: stopped at t_sim = {:.3} s after {:.3} s wall ({} steps, {} lag resets, {} datagrams sent, {} send errors)",
@@ -203,5 +221,9 @@ fn sitl(a: SitlArgs) -> Result<(), String> {
         links.iter().map(|l| l.send_errors).sum::<u64>()
     );
     eprintln!("mmuav-gateway: counters {c:?}");
+    if let (Some(log), Some(p)) = (tlog, &a.tlog) {
+        let n = log.finish().map_err(|e| format!("--tlog: {e}"))?;
+        eprintln!("mmuav-gateway: wrote {n} frames to {}", p.display());
+    }
     Ok(())
 }

@@ -12,6 +12,7 @@ use std::time::{Duration, Instant};
 
 use crate::gateway::Gateway;
 use crate::link::Link;
+use crate::tlog::Tlog;
 use crate::vehicle::Vehicle;
 
 /// Datagrams read per link per loop tick.
@@ -69,6 +70,19 @@ pub fn run<V: Vehicle>(
     until: Option<f64>,
     stop: &AtomicBool,
 ) -> RunReport {
+    run_logged(v, gw, links, speed, until, stop, None)
+}
+
+/// [`run`], also writing every frame sent to `log`.
+pub fn run_logged<V: Vehicle>(
+    v: &mut V,
+    gw: &mut Gateway,
+    links: &mut [Link],
+    speed: Speed,
+    until: Option<f64>,
+    stop: &AtomicBool,
+    mut log: Option<&mut Tlog>,
+) -> RunReport {
     let start = Instant::now();
     let mut report = RunReport::default();
     let dt = v.dt();
@@ -76,10 +90,13 @@ pub fn run<V: Vehicle>(
     let mut anchor_sim = v.state().time;
     let mut buf = vec![0u8; 65_536];
     let mut halted = v.halted().is_some();
-    let broadcast = |links: &mut [Link], frames: Vec<Vec<u8>>, now, report: &mut RunReport| {
+    let mut broadcast = |links: &mut [Link], frames: Vec<Vec<u8>>, now, report: &mut RunReport| {
         for f in &frames {
             for l in links.iter_mut() {
                 l.send(f, now);
+            }
+            if let Some(log) = log.as_deref_mut() {
+                log.write(f);
             }
             report.sent += 1;
         }
