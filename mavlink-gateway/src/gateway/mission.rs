@@ -64,6 +64,12 @@ fn partner(h: &MavHeader) -> (u8, u8) {
 }
 
 impl Gateway {
+    /// A started, unfinished mission with the vehicle armed: uploads and clears are refused.
+    /// (Once disarmed, e.g. landed by hand after a pause, a new mission may replace it.)
+    fn mission_flying(&self) -> bool {
+        self.missions.exec.in_progress() && self.last_armed
+    }
+
     fn mission_ack(&mut self, to: (u8, u8), kind: MavMissionType, result: MavMissionResult) {
         self.out.push(MavMessage::MISSION_ACK(MISSION_ACK_DATA {
             target_system: to.0,
@@ -133,7 +139,7 @@ impl Gateway {
                     c.mission_type,
                     MAV_MISSION_TYPE_MISSION | MAV_MISSION_TYPE_ALL
                 );
-                if ours && self.missions.exec.in_progress() {
+                if ours && self.mission_flying() {
                     return self.mission_refuse(
                         from,
                         c.mission_type,
@@ -178,7 +184,7 @@ impl Gateway {
                 format!("Mission type {} not served (fence/rally)", kind as u32),
             );
         }
-        if self.missions.exec.in_progress() {
+        if self.mission_flying() {
             return self.mission_refuse(
                 from,
                 kind,
@@ -437,6 +443,15 @@ impl Gateway {
     pub(super) fn mission_poll<V: Vehicle>(&mut self, v: &mut V, st: &VehicleState, now: Duration) {
         self.mission_timeouts(now);
         let flying = matches!(self.mode, Mode::Mission | Mode::Rtl);
+        if flying && !st.armed {
+            // Disarmed under it (forced, or the simulation stopped): nothing left to fly.
+            self.text(
+                MavSeverity::MAV_SEVERITY_WARNING,
+                "Mission: disarmed, holding".into(),
+            );
+            self.set_mode(Mode::Hold);
+            return;
+        }
         let failed = st
             .rotor_failure
             .iter()
@@ -518,7 +533,7 @@ impl Gateway {
 mod tests {
     use super::super::testkit::*;
     use super::super::*;
-    use super::{MAX_ITEMS, MAX_RETRIES};
+    use super::{Progress, MAX_ITEMS, MAX_RETRIES};
     use crate::frames::{self, Home};
     use std::time::Duration;
 
@@ -1013,6 +1028,14 @@ mod tests {
         fly(&mut gw, &mut v, &g, 60.0, &mut t);
         assert!(!v.st.armed && v.st.on_ground, "{:?}", v.st);
         assert!(v.st.position[0].abs() < 0.01 && v.st.position[1].abs() < 0.01);
+        // The mission was left unfinished, but on the ground and disarmed a new one may replace
+        // it; armed and flying it is refused (the other tests).
+        assert_eq!(gw.missions.exec.progress(), Progress::Paused);
+        let o = upload(&mut g, &mut gw, &mut v, &plan());
+        assert_eq!(
+            mission_acks(&o),
+            vec![MavMissionResult::MAV_MISSION_ACCEPTED]
+        );
 
         // Again, and a motor off in flight: land where it is.
         g.send_at(&mut gw, &mut v, long(ARM, [1.0, 0., 0., 0., 0., 0., 0.]), t);
