@@ -167,8 +167,22 @@ impl Gateway {
                     );
                 }
             }
-            // The end of a download (or a client's refusal): nothing to do.
-            MavMessage::MISSION_ACK(_) => {}
+            // From the client of an upload: it cancels (MAVSDK's cancel_mission_upload sends
+            // OPERATION_CANCELLED); the stored mission stays. Otherwise the end of a download.
+            MavMessage::MISSION_ACK(_) => {
+                if self
+                    .missions
+                    .upload
+                    .as_ref()
+                    .is_some_and(|u| u.partner == from)
+                {
+                    self.missions.upload = None;
+                    self.text(
+                        MavSeverity::MAV_SEVERITY_INFO,
+                        "Mission upload cancelled; mission kept".into(),
+                    );
+                }
+            }
             _ => self.counters.ignored += 1,
         }
     }
@@ -872,6 +886,31 @@ mod tests {
             &mut v,
             MavMessage::MISSION_ITEM_INT(items[1].clone()),
         );
+        assert_eq!(gw.missions.exec.items().len(), 2);
+        // The client cancels an upload half way with a MISSION_ACK: no more requests.
+        g.send(&mut gw, &mut v, count(5));
+        g.send(
+            &mut gw,
+            &mut v,
+            MavMessage::MISSION_ITEM_INT(items[0].clone()),
+        );
+        let out = g.send(
+            &mut gw,
+            &mut v,
+            MavMessage::MISSION_ACK(MISSION_ACK_DATA {
+                target_system: 1,
+                target_component: 1,
+                mavtype: MavMissionResult::MAV_MISSION_OPERATION_CANCELLED,
+                mission_type: MISSION,
+                ..Default::default()
+            }),
+        );
+        assert_eq!(
+            texts(&out),
+            vec!["Mission upload cancelled; mission kept".to_string()]
+        );
+        let out = g.decode(gw.poll(&mut v, Duration::from_secs(60)));
+        assert!(requests(&out).is_empty() && mission_acks(&out).is_empty());
         assert_eq!(gw.missions.exec.items().len(), 2);
     }
 
