@@ -12,7 +12,9 @@
 //! - [`plots`]: the paper's figures (PNG, SVG) drawn from the run output files.
 //! - [`runner`]: whole runs of one controller or all of them.
 //! - [`tlog`]: a run as a MAVLink telemetry log (`--tlog`).
+//! - [`campaign`]: Monte Carlo fault campaigns, their shards and merge.
 
+pub mod campaign;
 pub mod faults;
 pub mod metrics;
 pub mod output;

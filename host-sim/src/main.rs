@@ -5,6 +5,7 @@
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
+mod cli_campaign;
 mod cli_fuzzy;
 mod cli_sim;
 mod export;
@@ -30,6 +31,10 @@ enum Command {
     /// Interval type-2 fuzzy inference systems.
     #[command(subcommand)]
     Fis(cli_fuzzy::FisCommand),
+    /// Monte Carlo fault campaign: seeded runs of every controller on the same draws.
+    Campaign(cli_campaign::CampaignArgs),
+    /// Merge the shards of a campaign (refuses a missing or duplicate shard).
+    Merge(cli_campaign::MergeArgs),
     /// Record a closed-loop run as a measurement/reference/command table for the MCU firmware.
     ExportTrajectory(export::ExportArgs),
 }
@@ -44,6 +49,8 @@ fn main() -> ExitCode {
         Command::TypeReduce(a) => cli_fuzzy::type_reduce(a),
         Command::Fis(c) => cli_fuzzy::fis(c),
         Command::ExportTrajectory(a) => export::export(a),
+        Command::Campaign(a) => cli_campaign::campaign(a),
+        Command::Merge(a) => cli_campaign::merge(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -429,6 +429,37 @@ impl Scenario {
         }
     }
 
+    /// The nominal plant is what the controller is configured with: its values must also lie
+    /// in the ranges of the controller's `PHY_*` parameters (the error names the plant key).
+    fn check_plant_for_controller(&self) -> Result<(), ScenarioError> {
+        let p = &self.plant;
+        let mut cfg = mmuav_core::params::ControllerConfig::default();
+        for (key, name, v) in [
+            ("m", "PHY_M", p.m),
+            ("m1", "PHY_M1", p.m1),
+            ("m2", "PHY_M2", p.m2),
+            ("ix", "PHY_IX", p.ix),
+            ("iy", "PHY_IY", p.iy),
+            ("iz", "PHY_IZ", p.iz),
+            ("i1", "PHY_I1", p.i1),
+            ("i2", "PHY_I2", p.i2),
+            ("l", "PHY_L", p.l),
+            ("l1", "PHY_L1", p.l1),
+            ("l2", "PHY_L2", p.l2),
+            ("g", "PHY_G", p.g),
+            ("c_v", "PHY_CV", p.c_v),
+            ("rotor_force_max", "PHY_FMAX", p.rotor_force_max),
+            ("friction", "PHY_FRIC", p.friction),
+        ] {
+            cfg.set_param(name, v as f32).map_err(|e| {
+                ScenarioError::Invalid(format!(
+                    "plant.{key}: {v} is not accepted by the controller ({e})"
+                ))
+            })?;
+        }
+        Ok(())
+    }
+
     /// Check every value; the error names the first impossible key.
     pub fn validate(&self) -> Result<(), ScenarioError> {
         positive("duration_s", self.duration_s)?;
@@ -457,13 +488,15 @@ impl Scenario {
             ));
         }
         if self.total_steps() == 0 {
-            return Err(ScenarioError::Invalid(
-                "duration_s: shorter than one control period".into(),
-            ));
+            return Err(ScenarioError::Invalid(format!(
+                "duration_s: shorter than one control period (duration_s = {}, timing.control_hz = {})",
+                self.duration_s, self.timing.control_hz
+            )));
         }
         self.plant
             .validate()
             .map_err(|m| ScenarioError::Invalid(format!("plant.{m}")))?;
+        self.check_plant_for_controller()?;
         let init = self.initial_state();
         if !init.is_finite() {
             return Err(ScenarioError::Invalid(
@@ -496,7 +529,16 @@ impl Scenario {
                 last = st.t;
             }
             match axis.filter_wn {
-                Some(wn) => positive(&format!("{key}.filter_wn"), wn)?,
+                Some(wn) => {
+                    positive(&format!("{key}.filter_wn"), wn)?;
+                    // the step filter sub-steps at wn h <= 0.05: bound the work per period
+                    if wn * self.dt() > 100.0 {
+                        return Err(ScenarioError::Invalid(format!(
+                            "{key}.filter_wn: {wn} rad/s is too fast for the control period {} s (wn dt must be <= 100)",
+                            self.dt()
+                        )));
+                    }
+                }
                 None if !axis.steps.is_empty() => {
                     return Err(ScenarioError::Invalid(format!(
                         "{key}.filter_wn: required when the axis has steps"
@@ -547,8 +589,14 @@ impl Scenario {
                 }
             };
             p.set(&c.parameter, v);
-            p.validate()
-                .map_err(|m| ScenarioError::Invalid(format!("{key}: after the change, {m}")))?;
+            let which = if c.factor.is_some() {
+                "factor"
+            } else {
+                "value"
+            };
+            p.validate().map_err(|m| {
+                ScenarioError::Invalid(format!("{key}.{which}: after the change, {m}"))
+            })?;
         }
         finite("disturbance.start_s", self.disturbance.start_s)?;
         finite("disturbance.scale", self.disturbance.scale)?;

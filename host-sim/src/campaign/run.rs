@@ -1,0 +1,354 @@
+//! Running the runs of a campaign (every controller on the same draws, in parallel with rayon),
+//! the rows of `runs.csv` and the `summary.json` computed from them.
+
+use super::output::Table;
+use super::spec::{Campaign, CampaignError, Draw, CHANNELS};
+use crate::metrics::{Accumulator, OUTPUTS};
+use crate::sim::Simulation;
+use mmuav_core::controller::Variant;
+use rayon::prelude::*;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::io::IsTerminal;
+
+/// The figures of a run, in the column order of `runs.csv` (each an f64).
+pub fn figure_names() -> Vec<String> {
+    let mut v = Vec::new();
+    for crit in ["ise", "iae", "itae"] {
+        for o in OUTPUTS {
+            v.push(format!("{crit}_{o}"));
+        }
+    }
+    v.push("j1".into());
+    v.push("j2".into());
+    for o in OUTPUTS {
+        v.push(format!("max_err_{o}"));
+    }
+    v
+}
+
+/// The header of `runs.csv` for a campaign: run, seed, controller, the drawn parameters, the
+/// figures, diverged, why, when_s, steps.
+pub fn header(c: &Campaign) -> Vec<String> {
+    let mut h: Vec<String> = ["run", "seed", "controller"].map(String::from).to_vec();
+    for ch in CHANNELS {
+        for col in ["kind", "size", "onset_s"] {
+            h.push(format!("{}_{col}", ch.name()));
+        }
+    }
+    for r in 1..=6 {
+        for col in ["kind", "value", "onset_s"] {
+            h.push(format!("rotor{r}_{col}"));
+        }
+    }
+    h.push("param_change_s".into());
+    if let Some(m) = &c.spec.mass {
+        for k in m.factors.keys() {
+            h.push(format!("{k}_factor"));
+        }
+    }
+    for k in [
+        "disturbance_scale",
+        "noise_scale",
+        "x0_offset",
+        "y0_offset",
+        "z0_offset",
+        "phi0_offset",
+        "theta0_offset",
+        "psi0_offset",
+    ] {
+        h.push(k.into());
+    }
+    h.extend(figure_names());
+    for k in ["diverged", "why", "when_s", "steps"] {
+        h.push(k.into());
+    }
+    h
+}
+
+/// The outcome of one controller on one drawn scenario.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outcome {
+    /// The figures, [`figure_names`] order.
+    pub figures: Vec<f64>,
+    /// Why it was stopped, if it diverged.
+    pub why: Option<String>,
+    /// When it was stopped, s.
+    pub when_s: f64,
+    /// Control steps simulated.
+    pub steps: u64,
+}
+
+/// Run one controller on one scenario to the end or to divergence.
+pub fn run_one(sc: &crate::scenario::Scenario, v: Variant) -> Result<Outcome, String> {
+    let mut sim = Simulation::new(sc, v).map_err(|e| e.to_string())?;
+    let mut acc = Accumulator::new(
+        sc.dt(),
+        sc.total_steps(),
+        sc.metrics.chattering_samples as u64,
+    );
+    while !sim.finished() && sim.diverged().is_none() {
+        let rec = *sim.step();
+        acc.push(&rec);
+    }
+    let s = acc.finish(sim.diverged().is_some(), 0.0);
+    let mut figures = Vec::with_capacity(26);
+    for p in [s.ise, s.iae, s.itae] {
+        figures.extend(p.to_array());
+    }
+    figures.push(s.j1);
+    figures.push(s.j2);
+    figures.extend(s.max_abs_error.to_array());
+    Ok(Outcome {
+        figures,
+        why: sim.diverged().map(str::to_string),
+        when_s: sim.time(),
+        steps: s.steps,
+    })
+}
+
+fn num(v: f64) -> String {
+    // Rust's shortest round-trip form: the CSV reads back to the same bits.
+    format!("{v}")
+}
+
+fn opt(v: Option<f64>) -> String {
+    v.map(num).unwrap_or_default()
+}
+
+/// One row of `runs.csv`.
+pub fn row(c: &Campaign, d: &Draw, v: Variant, o: &Outcome) -> Vec<String> {
+    let mut r = vec![d.run.to_string(), d.seed.to_string(), v.name().to_string()];
+    for f in &d.actuator {
+        match f {
+            Some(f) => {
+                r.push(f.kind.name().into());
+                r.push(num(f.magnitude));
+                r.push(num(f.onset_s));
+            }
+            None => r.extend([String::new(), String::new(), String::new()]),
+        }
+    }
+    for f in &d.rotor {
+        match f {
+            Some((k, val, t)) => {
+                r.push(k.name().into());
+                r.push(num(*val));
+                r.push(num(*t));
+            }
+            None => r.extend([String::new(), String::new(), String::new()]),
+        }
+    }
+    r.push(opt(d.mass.as_ref().map(|m| m.0)));
+    if c.spec.mass.is_some() {
+        if let Some((_, f)) = &d.mass {
+            r.extend(f.iter().map(|(_, v)| num(*v)));
+        }
+    }
+    r.push(opt(d.disturbance.map(|x| x.0)));
+    r.push(opt(d.noise_scale));
+    r.extend(d.initial_offset.iter().map(|v| num(*v)));
+    r.extend(o.figures.iter().map(|v| num(*v)));
+    r.push(o.why.is_some().to_string());
+    r.push(o.why.clone().unwrap_or_default());
+    r.push(if o.why.is_some() {
+        num(o.when_s)
+    } else {
+        String::new()
+    });
+    r.push(o.steps.to_string());
+    r
+}
+
+/// Runs whose scenarios are built and run together.
+const CHUNK: u64 = 256;
+
+/// Options of [`run_range`].
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RangeOptions {
+    /// Draw a progress bar with ETA on stderr when it is a terminal.
+    pub progress: bool,
+}
+
+/// Run runs `first..end` of a campaign, every controller on each draw, in parallel (rayon's
+/// pool: all cores unless `RAYON_NUM_THREADS` or `--jobs` says otherwise). The rows come back in
+/// run order, controllers in the core's order.
+pub fn run_range(
+    c: &Campaign,
+    first: u64,
+    end: u64,
+    opts: RangeOptions,
+) -> Result<Table, CampaignError> {
+    let total = (end - first) * c.controllers.len() as u64;
+    let bar = if opts.progress && std::io::stderr().is_terminal() {
+        let b = indicatif::ProgressBar::new(total);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{msg} [{bar:40}] {pos}/{len} runs x controllers, {elapsed_precise}, eta {eta}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> "),
+        );
+        b.set_message(c.spec.name.clone());
+        b
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    let mut rows = Vec::with_capacity(total as usize);
+    // In chunks, so only a chunk's scenarios are held at once.
+    let mut start = first;
+    while start < end {
+        let stop = end.min(start + CHUNK);
+        let draws: Vec<Draw> = (start..stop).map(|i| c.spec.draw(i)).collect();
+        let scenarios = draws
+            .iter()
+            .map(|d| c.scenario(d))
+            .collect::<Result<Vec<_>, _>>()?;
+        let jobs: Vec<(usize, Variant)> = (0..draws.len())
+            .flat_map(|i| c.controllers.iter().map(move |&v| (i, v)))
+            .collect();
+        let outcomes: Vec<Result<Outcome, String>> = jobs
+            .par_iter()
+            .map(|&(i, v)| {
+                let o = run_one(&scenarios[i], v);
+                bar.inc(1);
+                o
+            })
+            .collect();
+        for (&(i, v), o) in jobs.iter().zip(outcomes) {
+            let o = o.map_err(|e| {
+                CampaignError::Invalid(format!(
+                    "run {} (seed {}), {}: {e}",
+                    draws[i].run,
+                    draws[i].seed,
+                    v.name()
+                ))
+            })?;
+            rows.push(row(c, &draws[i], v, &o));
+        }
+        start = stop;
+    }
+    bar.finish_and_clear();
+    Ok(Table {
+        header: header(c),
+        rows,
+    })
+}
+
+/// Percentiles of one figure (nearest rank).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+pub struct Percentiles {
+    /// Median.
+    pub p50: f64,
+    /// 90th percentile.
+    pub p90: f64,
+    /// 99th percentile.
+    pub p99: f64,
+    /// Largest.
+    pub max: f64,
+}
+
+/// One controller in `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct ControllerStats {
+    /// Runs.
+    pub runs: u64,
+    /// Runs that diverged.
+    pub diverged: u64,
+    /// Percentiles of each figure over the runs that did not diverge (a diverged run's sums stop
+    /// at the divergence and would read as small); empty when every run diverged.
+    pub percentiles: BTreeMap<String, Percentiles>,
+}
+
+/// `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct CampaignSummary {
+    /// Campaign name.
+    pub campaign: String,
+    /// By controller name.
+    pub controllers: BTreeMap<String, ControllerStats>,
+}
+
+/// The nearest-rank percentile `p` (0 < p <= 1) of sorted values.
+pub fn nearest_rank(sorted: &[f64], p: f64) -> f64 {
+    let n = sorted.len();
+    let k = ((p * n as f64).ceil() as usize).clamp(1, n);
+    sorted[k - 1]
+}
+
+/// The summary of a table of runs (what `campaign` and `merge` both write).
+pub fn summarize(name: &str, t: &Table) -> Result<CampaignSummary, String> {
+    let col = |n: &str| {
+        t.header
+            .iter()
+            .position(|h| h == n)
+            .ok_or_else(|| format!("runs.csv: no column `{n}`"))
+    };
+    let ci = col("controller")?;
+    let di = col("diverged")?;
+    let figs = figure_names();
+    let fi = figs.iter().map(|f| col(f)).collect::<Result<Vec<_>, _>>()?;
+    let mut per: BTreeMap<String, (u64, u64, Vec<Vec<f64>>)> = BTreeMap::new();
+    for (k, r) in t.rows.iter().enumerate() {
+        let e = per
+            .entry(r[ci].clone())
+            .or_insert_with(|| (0, 0, vec![Vec::new(); figs.len()]));
+        e.0 += 1;
+        if r[di] == "true" {
+            e.1 += 1;
+            continue;
+        }
+        for (j, &c) in fi.iter().enumerate() {
+            let v: f64 = r[c]
+                .parse()
+                .map_err(|_| format!("runs.csv row {}: `{}` is not a number", k + 1, r[c]))?;
+            e.2[j].push(v);
+        }
+    }
+    let mut controllers = BTreeMap::new();
+    for (name, (runs, diverged, mut vals)) in per {
+        let mut percentiles = BTreeMap::new();
+        for (j, f) in figs.iter().enumerate() {
+            let v = &mut vals[j];
+            if v.is_empty() {
+                continue;
+            }
+            v.sort_by(f64::total_cmp);
+            percentiles.insert(
+                f.clone(),
+                Percentiles {
+                    p50: nearest_rank(v, 0.5),
+                    p90: nearest_rank(v, 0.9),
+                    p99: nearest_rank(v, 0.99),
+                    max: v[v.len() - 1],
+                },
+            );
+        }
+        controllers.insert(
+            name,
+            ControllerStats {
+                runs,
+                diverged,
+                percentiles,
+            },
+        );
+    }
+    Ok(CampaignSummary {
+        campaign: name.to_string(),
+        controllers,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nearest_rank_percentiles() {
+        let v: Vec<f64> = (1..=100).map(f64::from).collect();
+        assert_eq!(nearest_rank(&v, 0.5), 50.0);
+        assert_eq!(nearest_rank(&v, 0.9), 90.0);
+        assert_eq!(nearest_rank(&v, 0.99), 99.0);
+        assert_eq!(nearest_rank(&[3.0], 0.99), 3.0);
+    }
+}
