@@ -270,6 +270,9 @@ impl Controller {
         for f in self.filters.iter_mut() {
             f.reset();
         }
+        // The arm observer's input of the last step: huge-but-finite garbage left there would
+        // overflow the restarted observer again on the next step (core/tests/hostile_input.rs).
+        self.tau_prev = [0.0; 2];
     }
 
     fn log_transitions(&mut self, now: Status) {
