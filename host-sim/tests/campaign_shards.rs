@@ -5,6 +5,7 @@
 //! must refuse a missing and a duplicate shard, `--seed` must repeat one run exactly, and a
 //! finished output directory must not be overwritten.
 
+use mmuav_core::controller::Variant;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output};
 
@@ -173,7 +174,12 @@ fn four_shard_processes_merge_to_the_single_process_run() {
     );
     assert!(so.contains("merged 4 shards"), "{so}");
     let runs = read(&single.join("runs.csv"));
-    assert_eq!(runs.lines().count(), 1 + 10 * 4, "10 runs x 4 controllers");
+    let n = Variant::ALL.len();
+    assert_eq!(
+        runs.lines().count(),
+        1 + 10 * n,
+        "10 runs x {n} controllers"
+    );
     assert_eq!(read(&merged.join("runs.csv")), runs);
     assert_eq!(
         read(&merged.join("summary.json")),
@@ -184,8 +190,8 @@ fn four_shard_processes_merge_to_the_single_process_run() {
     let summary: serde_json::Value =
         serde_json::from_str(&read(&merged.join("summary.json"))).unwrap();
     assert_eq!(summary["campaign"], "shard-test");
-    for c in ["csmc", "adaptive-t2", "pt2fasmc", "pt2fasmc-type1"] {
-        assert_eq!(summary["controllers"][c]["runs"], 10, "{c}");
+    for v in Variant::ALL {
+        assert_eq!(summary["controllers"][v.name()]["runs"], 10, "{v}");
     }
 
     // a missing shard and a duplicate shard are refused
