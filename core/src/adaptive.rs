@@ -116,8 +116,23 @@ impl AdaptiveModel {
     /// The initial systems: `theta = 0`, `vartheta_m = 1` (ratio 1 = nominal gain),
     /// `vartheta_ij = 0`, lower-MF scale `lower_scale` (0.8 in (46), 1 for type-1).
     pub fn new(lower_scale: f32, reducer: TypeReducer) -> Result<AdaptiveModel, FuzzyError> {
+        Self::with_fou(lower_scale, 1.0, reducer)
+    }
+
+    /// As [`Self::new`] with lower MFs whose standard deviation is `lower_std_ratio` times the
+    /// upper one's ([`RuleBase::with_std_ratio`]; 1 = (46)): a footprint of uncertainty that is
+    /// not proportional to the upper MF.
+    pub fn with_fou(
+        lower_scale: f32,
+        lower_std_ratio: f32,
+        reducer: TypeReducer,
+    ) -> Result<AdaptiveModel, FuzzyError> {
         let mk2 = |ranges: [(f32, f32); 2], init: f32| -> Result<Fis2x3, FuzzyError> {
-            Fis2x3::new(RuleBase::uniform(ranges, lower_scale)?, [init; 9], reducer)
+            Fis2x3::new(
+                RuleBase::uniform_with_std_ratio(ranges, lower_scale, lower_std_ratio)?,
+                [init; 9],
+                reducer,
+            )
         };
         let mut f = [mk2(CHANNEL_RANGES[0], 0.0)?; 6];
         let mut g = [mk2(CHANNEL_RANGES[0], 1.0)?; 6];
@@ -125,9 +140,10 @@ impl AdaptiveModel {
             f[m] = mk2(CHANNEL_RANGES[m], 0.0)?;
             g[m] = mk2(CHANNEL_RANGES[m], 1.0)?;
         }
-        let arm_rules = RuleBase::uniform(
+        let arm_rules = RuleBase::uniform_with_std_ratio(
             [ARM_Q_RANGE, ARM_Q_RANGE, ARM_QD_RANGE, ARM_QD_RANGE],
             lower_scale,
+            lower_std_ratio,
         )?;
         let f7 = [Fis4x3::new(arm_rules, [0.0; 81], reducer)?; 2];
         let b = [mk2([ARM_Q_RANGE, ARM_Q_RANGE], 0.0)?; 4];
@@ -221,7 +237,8 @@ impl AdaptiveModel {
     }
 
     /// One Euler step of (71) for channel `m`: `theta_dot = -a_1m s_delta W`,
-    /// `vartheta_dot = -a_2m s_delta (g_m U_m) V`, then the projections. `s_delta` is the
+    /// `vartheta_dot = -a_2m s_delta (g_m U_m) V`, each with our leakage
+    /// `- leak (theta - theta_0)` ([`Gains::leak`]; 0 = the paper's law), then the projections. `s_delta` is the
     /// boundary-layer distance of `s`, `gu` the nominal-gain times applied input `g_m U_m`.
     pub fn adapt_channel(
         &mut self,
@@ -232,24 +249,29 @@ impl AdaptiveModel {
         s_delta: f32,
         gu: f32,
     ) {
-        if !est.ok || s_delta == 0.0 || !(s_delta.is_finite() && gu.is_finite()) {
+        if !est.ok || !(s_delta.is_finite() && gu.is_finite()) {
             return;
         }
+        if s_delta == 0.0 && g.leak == 0.0 {
+            return;
+        }
+        let lk = dt * g.leak;
         let tf = &mut self.f[m].theta;
         let bound = g.theta_max[m];
         let kf = dt * g.a1[m] * s_delta;
         for (t, w) in tf.iter_mut().zip(&est.w_f) {
-            *t = clamp(*t - kf * w, -bound, bound);
+            *t = clamp(*t - kf * w - lk * *t, -bound, bound);
         }
         let tg = &mut self.g[m].theta;
         let kg = dt * g.a2[m] * s_delta * gu;
         for (t, w) in tg.iter_mut().zip(&est.w_g) {
-            *t = clamp(*t - kg * w, g.rho_min, g.rho_max);
+            *t = clamp(*t - kg * w - lk * (*t - 1.0), g.rho_min, g.rho_max);
         }
     }
 
     /// One Euler step of the arm laws of (71): `theta_7i_dot = -a_7i s_delta_i W_7i` and
-    /// `vartheta_ij_dot = -A_ij s_delta_i V_ij tau_j`, then the projections.
+    /// `vartheta_ij_dot = -A_ij s_delta_i V_ij tau_j`, each with our leakage towards 0, then
+    /// the projections.
     pub fn adapt_arm(
         &mut self,
         g: &Gains,
@@ -261,21 +283,22 @@ impl AdaptiveModel {
         if !est.ok || !(s_delta.iter().chain(&tau).all(|v| v.is_finite())) {
             return;
         }
+        let lk = dt * g.leak;
         for i in 0..2 {
-            if s_delta[i] == 0.0 {
+            if s_delta[i] == 0.0 && g.leak == 0.0 {
                 continue;
             }
             let k = dt * g.a7[i] * s_delta[i];
             let bound = g.theta_max_arm;
             for (t, w) in self.f7[i].theta.iter_mut().zip(&est.w_f[i]) {
-                *t = clamp(*t - k * w, -bound, bound);
+                *t = clamp(*t - k * w - lk * *t, -bound, bound);
             }
             for j in 0..2 {
                 let idx = 2 * i + j;
                 let k = dt * g.a_b[idx] * s_delta[i] * tau[j];
                 let bound = g.b_corr_max;
                 for (t, w) in self.b[idx].theta.iter_mut().zip(&est.w_b[idx]) {
-                    *t = clamp(*t - k * w, -bound, bound);
+                    *t = clamp(*t - k * w - lk * *t, -bound, bound);
                 }
             }
         }
@@ -362,7 +385,11 @@ mod tests {
         tail: f32,
         model: &mut AdaptiveModel,
     ) -> f32 {
-        let gains = Gains::default();
+        // (71) as printed: no leakage (our leakage has its own test below)
+        let gains = Gains {
+            leak: 0.0,
+            ..Gains::default()
+        };
         // nominal input gains of the channels at hover (g_1..g_3 = -1/I, g_4 = 1/m_T,
         // g_5 = g_6 = U4/m_T = g)
         let g_nom = [
@@ -480,6 +507,43 @@ mod tests {
             assert!(fmax <= gains.theta_max[1]);
             assert!(rmin >= gains.rho_min && rmax <= gains.rho_max);
             assert!(rms < 0.05, "{rms}");
+        }
+    }
+
+    /// Our leakage: without excitation (`s_delta = 0`) a learnt correction decays as
+    /// `exp(-leak t)` towards 0 and a learnt gain ratio towards 1; with `leak = 0` nothing moves
+    /// (the paper's law).
+    #[test]
+    fn leakage_pulls_parameters_back_without_excitation() {
+        let mut model = AdaptiveModel::new(0.8, TypeReducer::Exact).unwrap();
+        let g = Gains::default();
+        let est = model.channel(1, 0.0, 0.0);
+        // learn something first: a large error for 1 s
+        for _ in 0..100 {
+            model.adapt_channel(1, &g, 0.01, &est, 0.5, -10.0);
+        }
+        let before = model.f[1].theta;
+        let before_rho = model.g[1].theta;
+        assert!(before.iter().any(|t| t.abs() > 1.0), "{before:?}");
+        let frozen = Gains { leak: 0.0, ..g };
+        let mut paper = model;
+        for _ in 0..1000 {
+            paper.adapt_channel(1, &frozen, 0.01, &est, 0.0, -10.0);
+        }
+        assert_eq!(paper.f[1].theta, before);
+        // 10 s of leakage at 0.05 1/s: a factor exp(-0.5) (Euler: (1 - 0.0005)^1000)
+        for _ in 0..1000 {
+            model.adapt_channel(1, &g, 0.01, &est, 0.0, -10.0);
+        }
+        let factor = (1.0f32 - 0.01 * g.leak).powi(1000);
+        for (a, b) in model.f[1].theta.iter().zip(&before) {
+            assert!(
+                (a - b * factor).abs() <= 1e-4 * b.abs().max(1.0),
+                "{a} vs {b}"
+            );
+        }
+        for (a, b) in model.g[1].theta.iter().zip(&before_rho) {
+            assert!(((a - 1.0) - (b - 1.0) * factor).abs() <= 1e-4, "{a} vs {b}");
         }
     }
 

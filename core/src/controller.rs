@@ -58,6 +58,9 @@ pub struct Controller {
     last_thrust: f32,
     last_good: Measurement,
     prev_status: Status,
+    /// Per channel (six, then the two joints): `s` has entered its boundary layer at least once
+    /// (the reaching-phase rule, [`crate::params::Gains::reach_first`]).
+    reached: [bool; 8],
 }
 
 fn neutral_channel() -> ChannelEstimate {
@@ -77,7 +80,7 @@ impl Controller {
     /// A controller of `variant` built from `cfg` (validated first).
     pub fn new(variant: Variant, cfg: &ControllerConfig) -> Result<Controller, ConfigError> {
         cfg.validate()?;
-        let fuzzy = AdaptiveModel::new(variant.lower_scale(cfg.gains.lower_scale), cfg.reducer)
+        let fuzzy = Self::fuzzy_model(variant, cfg)
             .map_err(|_| ConfigError::Fuzzy("rule base could not be built"))?;
         let p = &cfg.physical;
         Ok(Controller {
@@ -92,7 +95,20 @@ impl Controller {
             last_thrust: p.total_mass() * p.g,
             last_good: Measurement::default(),
             prev_status: Status::OK,
+            reached: [false; 8],
         })
+    }
+
+    /// The fuzzy systems of `variant` under `cfg` (their sets depend on the variant).
+    fn fuzzy_model(
+        variant: Variant,
+        cfg: &ControllerConfig,
+    ) -> Result<AdaptiveModel, crate::fuzzy::FuzzyError> {
+        AdaptiveModel::with_fou(
+            variant.lower_scale(cfg.gains.lower_scale),
+            variant.lower_std_ratio(cfg.gains.lower_std_ratio),
+            cfg.reducer,
+        )
     }
 
     /// The variant.
@@ -118,12 +134,10 @@ impl Controller {
     /// Back to the initial state: observers, filters and fuzzy parameters reset; the rotor
     /// effectiveness is kept.
     pub fn reset(&mut self) {
-        if let Ok(f) = AdaptiveModel::new(
-            self.variant.lower_scale(self.cfg.gains.lower_scale),
-            self.cfg.reducer,
-        ) {
+        if let Ok(f) = Self::fuzzy_model(self.variant, &self.cfg) {
             self.fuzzy = f;
         }
+        self.reached = [false; 8];
         self.obs.reset();
         self.obs_arm.reset();
         for f in self.filters.iter_mut() {
@@ -137,7 +151,7 @@ impl Controller {
     }
 
     /// Sets one parameter by name (see [`crate::params::PARAMS`]). A physical parameter
-    /// rebuilds the allocator (effectiveness kept); `FIS_LOWER` rebuilds the fuzzy systems
+    /// rebuilds the allocator (effectiveness kept); `FIS_LOWER` or `FIS_LOWER_STD` rebuilds the fuzzy systems
     /// (what they learnt is lost, logged).
     pub fn set_param(&mut self, name: &str, value: f32) -> Result<(), ParamError> {
         self.cfg.set_param(name, value)?;
@@ -146,13 +160,10 @@ impl Controller {
             self.alloc = RotorAllocator::new(&self.cfg.physical);
             self.alloc.set_effectiveness(e);
         }
-        if name == "FIS_LOWER" {
-            if let Ok(f) = AdaptiveModel::new(
-                self.variant.lower_scale(self.cfg.gains.lower_scale),
-                self.cfg.reducer,
-            ) {
+        if name == "FIS_LOWER" || name == "FIS_LOWER_STD" {
+            if let Ok(f) = Self::fuzzy_model(self.variant, &self.cfg) {
                 self.fuzzy = f;
-                log::info!("FIS_LOWER changed: fuzzy systems rebuilt, learnt parameters reset");
+                log::info!("{name} changed: fuzzy systems rebuilt, learnt parameters reset");
             }
         }
         Ok(())
@@ -258,10 +269,7 @@ impl Controller {
     #[inline(never)]
     fn recover_from_numeric_fault(&mut self, fuzzy_ok: bool) {
         if !fuzzy_ok {
-            if let Ok(f) = AdaptiveModel::new(
-                self.variant.lower_scale(self.cfg.gains.lower_scale),
-                self.cfg.reducer,
-            ) {
+            if let Ok(f) = Self::fuzzy_model(self.variant, &self.cfg) {
                 self.fuzzy = f;
             }
         }
@@ -418,6 +426,74 @@ mod tests {
         assert!(cmd.status.contains(Status::ROTOR_FAILED));
         assert_eq!(cmd.rotor_forces[2], 0.0);
         assert!((cmd.u[3] - 35.51).abs() < 0.05, "{:?}", cmd.u);
+    }
+
+    /// The reaching-phase rule: while the z error keeps `s_z` outside its layer, the fuzzy
+    /// systems do not move; with the rule off (the paper's laws) they do.
+    #[test]
+    fn reaching_phase_rule_holds_adaptation_until_the_layer_is_reached() {
+        let mut mm = hover_measurement();
+        mm.position[2] = 0.5; // 0.5 m below: s_z = 0.5 >> phi = 0.05
+        for (reach, moves) in [(1.0, false), (0.0, true)] {
+            let mut cfg = ControllerConfig::default();
+            cfg.set_param("ADA_REACH", reach).unwrap();
+            let mut c = Controller::new(Variant::AdaptiveT2, &cfg).unwrap();
+            let before = *c.adaptive_model();
+            for _ in 0..10 {
+                c.step(0.001, &mm, &hover_reference());
+            }
+            assert_eq!(c.adaptive_model() != &before, moves, "ADA_REACH = {reach}");
+        }
+    }
+
+    /// Anti-windup: with the z channel reached and then the allocation saturated (a thrust far
+    /// above what six rotors give), the laws stop; with anti-windup off they go on.
+    #[test]
+    fn no_adaptation_while_the_allocation_is_saturated() {
+        for (aw, moves) in [(1.0, false), (0.0, true)] {
+            let mut cfg = ControllerConfig::default();
+            cfg.set_param("ADA_ANTIWINDUP", aw).unwrap();
+            cfg.set_param("ADA_LEAK", 0.0).unwrap();
+            let mut c = Controller::new(Variant::AdaptiveT2, &cfg).unwrap();
+            // reach every surface at hover
+            c.step(0.001, &hover_measurement(), &hover_reference());
+            let before = *c.adaptive_model();
+            let far = Reference {
+                position: [0.0, 0.0, 100.0],
+                velocity: [0.0, 0.0, 50.0],
+                ..hover_reference()
+            };
+            let cmd = c.step(0.001, &hover_measurement(), &far);
+            assert!(
+                cmd.status.contains(Status::ALLOCATION_SATURATED),
+                "{}",
+                cmd.status
+            );
+            assert_eq!(
+                c.adaptive_model() != &before,
+                moves,
+                "ADA_ANTIWINDUP = {aw}"
+            );
+        }
+    }
+
+    #[test]
+    fn csmc_uses_the_theorem1_gains_and_csmc_paper_table_4() {
+        let cfg = ControllerConfig::default();
+        let mut mm = hover_measurement();
+        mm.attitude_rate[1] = 0.5; // s_theta = -0.5, far outside the layer: k sat = -k
+        let mut u2 = [0.0f32; 2];
+        for (i, v) in [Variant::Csmc, Variant::CsmcPaper].into_iter().enumerate() {
+            let mut c = Controller::new(v, &cfg).unwrap();
+            u2[i] = c.step(0.001, &mm, &hover_reference()).u[1];
+        }
+        // U2 = (.. - k) / g_2 with g_2 = -1/I_yy: the difference is (k_csmc - k_paper) I_yy
+        let iyy = crate::model::body_inertia(&cfg.physical, [0.0; 2])[1];
+        let want = (cfg.gains.csmc_k[1] - cfg.gains.k[1]) * iyy;
+        assert!(
+            (u2[0] - u2[1] - want).abs() < 1e-3 * want.abs(),
+            "{u2:?} {want}"
+        );
     }
 
     #[test]

@@ -122,10 +122,14 @@ pub struct Gains {
     pub kappa: [f32; 6],
     /// Observer gains `kappa_7 = diag(..)` of (89), 1/s (Table 4: diag(120, 120)).
     pub kappa_arm: [f32; 2],
-    /// **Ours**: boundary-layer widths `phi` (units of `s`) of the six channels: no adaptation
-    /// while `|s| < phi`, and the width of `sat(s/phi)`. The paper names the boundary layer
+    /// **Ours**: boundary-layer widths `phi` (units of `s`) of the six channels: the width of
+    /// `sat(s/phi)`; the adaptive laws stop inside the narrower dead zone
+    /// `|s| < dead_zone * phi` ([`Gains::dead_zone`]). The paper names the boundary layer
     /// (contribution (2)) but gives no width. 0.05 rad/s (attitude) and 0.05 m/s (position)
-    /// make `k/phi = 20 1/s`, a linear loop well inside the 100 Hz sampling.
+    /// make `k/phi = 20 1/s` with Table 4's `k = 1`, a linear loop well inside the 1 kHz
+    /// control rate of the scenarios (`k dt / phi = 0.02`). The law uses `max(phi, k dt)`
+    /// (ours): inside the layer `s_dot = -(k/phi) s`, whose Euler step is stable only for
+    /// `k dt / phi < 2` and monotone for `<= 1`; only large Theorem-1 gains of `csmc` reach it.
     pub boundary: [f32; 6],
     /// **Ours**: boundary-layer widths of the arm channels, rad/s. With `k_13 = 20` a width of
     /// 0.2 gives `k/phi = 100 1/s` (one step of a 100 Hz loop). With Table 4's slow
@@ -157,7 +161,8 @@ pub struct Gains {
     /// 25 (0.32, 0.0006); on scenario1.toml PT2FASMC diverges at 35 rad/s (111 s) and at
     /// 40 rad/s (82.5 s: the pitch feed-forward after the x step at 80 s, with the mass grown
     /// and U1..U3 faulted, saturates the rotors, the allocator sheds yaw, the vehicle is lost),
-    /// and tracks at 25 (x ISE 0.0014). Capped at `0.5/dt` (20 rad/s at 100 Hz).
+    /// and tracks at 25 (x ISE 0.0014). Capped at `0.5/dt` (500 rad/s at the scenarios' 1 kHz, so
+    /// the cap only matters below 50 Hz).
     pub filter_omega: f32,
     /// **Ours**: damping ratio of that command filter (1 = critically damped, no overshoot).
     pub filter_zeta: f32,
@@ -177,8 +182,40 @@ pub struct Gains {
     /// **Ours**: floor on `|det(B_hat)|` of the guarded 2x2 solve (paper-notes item 10),
     /// 1/(kg m^2)^2. The nominal determinant is about 4.7e3.
     pub det_min: f32,
-    /// Lower-MF scale of (46) (0.8; `Pt2fasmcType1` overrides it with 1).
+    /// Lower-MF scale of (46) (0.8; `Pt2fasmcType1` and `Pt2fasmcUsd` override it with 1).
     pub lower_scale: f32,
+    /// **Ours**: lower-MF standard deviation over the upper one of the `pt2fasmc-usd` sets
+    /// (uncertain standard deviation, height 1). 0.7: where neighbouring upper MFs cross (at
+    /// 1/2) the lower MF is `0.5^(1/0.49) = 0.24`, a footprint about as wide as (46)'s `0.8 mu`
+    /// is at its centre (0.2) and wider on the flanks; the paper gives no such set.
+    pub lower_std_ratio: f32,
+    /// **Ours** (Theorem 1): switching gains `k` of the `csmc` variant, channel order. From the
+    /// disturbance bounds of Scenario 2's worst case, `k = (D + C + eta) / k_min` rounded up
+    /// to two digits; derivation in `docs/results.md` ("CSMC gains from Theorem 1"). Scenario 1 sets
+    /// its own in `scenarios/scenario1.toml`.
+    pub csmc_k: [f32; 6],
+    /// **Ours** (Theorem 1): arm switching gains of the `csmc` variant, rad/s^2.
+    pub csmc_k_arm: [f32; 2],
+    /// **Ours**: arm boundary layers of the `csmc` variant, rad/s: `lambda_13 eps` with the
+    /// precision `eps = 0.05 rad` that the six channels' layers `phi = 0.05 = lambda eps` give
+    /// (inside the layer `|e| <= phi / lambda`; Slotine and Li, *Applied Nonlinear Control*,
+    /// 7.2). The law floors them at `k dt` ([`Gains::boundary`]). Table 4's slow
+    /// `lambda_13 = diag(0.8, 0.1)` makes the shared 0.2 layer a 2 rad precision on q2.
+    pub csmc_boundary_arm: [f32; 2],
+    /// **Ours**: leakage (sigma-modification) of every adaptive law, 1/s:
+    /// `theta_dot = -a s_delta W - leak (theta - theta_0)`, `theta_0` = the initial value
+    /// (0 for corrections, 1 for the gain ratios). 0.05 1/s (a 20 s time constant): a
+    /// correction at the cap (30 rad/s^2) is held by `s = leak theta / (a_1 |W|^2) <= 0.05`
+    /// for `|W|^2 >= 0.3`, inside the boundary layer; without a persistent error it decays
+    /// instead of sitting at the cap (the windup of issue 9). 0 = the paper's laws.
+    pub leak: f32,
+    /// **Ours**: anti-windup, 1 = on: no adaptation (and no leakage) of a channel while its
+    /// command is cut: allocation saturated (all six channels) or tilt-limited (x, y).
+    pub anti_windup: f32,
+    /// **Ours**: reaching-phase rule, 1 = on: a channel adapts only once its `s` has entered
+    /// its boundary layer `|s| <= phi` for the first time, so the initial offset (reaching
+    /// phase, handled by the switching term) is not learnt as a model error.
+    pub reach_first: f32,
 }
 
 impl Default for Gains {
@@ -210,6 +247,13 @@ impl Default for Gains {
             b_corr_max: 80.0,
             det_min: 100.0,
             lower_scale: 0.8,
+            lower_std_ratio: 0.7,
+            csmc_k: [2.8, 47.0, 3.7, 21.0, 1.4, 1.1],
+            csmc_k_arm: [55.0, 41.0],
+            csmc_boundary_arm: [0.04, 0.005],
+            leak: 0.05,
+            anti_windup: 1.0,
+            reach_first: 1.0,
         }
     }
 }
@@ -420,6 +464,20 @@ param_table! {
     "VC_FILT_W", 0.5, 200.0, "attitude command filter omega, rad/s (ours)", |c| c.gains.filter_omega;
     "VC_FILT_Z", 0.3, 3.0, "attitude command filter damping (ours)", |c| c.gains.filter_zeta;
     "FIS_LOWER", 0.01, 1.0, "lower-MF scale of (46) (paper: 0.8)", |c| c.gains.lower_scale;
+    "FIS_LOWER_STD", 0.05, 1.0, "lower/upper MF std of pt2fasmc-usd (ours)", |c| c.gains.lower_std_ratio;
+    "CSMC_K_PHI", 0.0, 500.0, "csmc switching gain (phi), Theorem 1 (ours)", |c| c.gains.csmc_k[0];
+    "CSMC_K_THE", 0.0, 500.0, "csmc switching gain (theta), Theorem 1 (ours)", |c| c.gains.csmc_k[1];
+    "CSMC_K_PSI", 0.0, 500.0, "csmc switching gain (psi), Theorem 1 (ours)", |c| c.gains.csmc_k[2];
+    "CSMC_K_Z", 0.0, 100.0, "csmc switching gain (z), Theorem 1 (ours)", |c| c.gains.csmc_k[3];
+    "CSMC_K_X", 0.0, 100.0, "csmc switching gain (x), Theorem 1 (ours)", |c| c.gains.csmc_k[4];
+    "CSMC_K_Y", 0.0, 100.0, "csmc switching gain (y), Theorem 1 (ours)", |c| c.gains.csmc_k[5];
+    "CSMC_K_Q1", 0.0, 500.0, "csmc switching gain (q1), Theorem 1 (ours)", |c| c.gains.csmc_k_arm[0];
+    "CSMC_K_Q2", 0.0, 500.0, "csmc switching gain (q2), Theorem 1 (ours)", |c| c.gains.csmc_k_arm[1];
+    "CSMC_BL_Q1", 1e-4, 10.0, "csmc boundary layer (q1), rad/s (ours)", |c| c.gains.csmc_boundary_arm[0];
+    "CSMC_BL_Q2", 1e-4, 10.0, "csmc boundary layer (q2), rad/s (ours)", |c| c.gains.csmc_boundary_arm[1];
+    "ADA_LEAK", 0.0, 10.0, "adaptation leakage (sigma-mod), 1/s (ours)", |c| c.gains.leak;
+    "ADA_ANTIWINDUP", 0.0, 1.0, "no adaptation while saturated: 1 on (ours)", |c| c.gains.anti_windup;
+    "ADA_REACH", 0.0, 1.0, "adapt after first entering layer: 1 on (ours)", |c| c.gains.reach_first;
 }
 
 impl ControllerConfig {

@@ -766,11 +766,9 @@ impl Simulation {
     }
 }
 
-/// A standard normal sample (Box-Muller).
+/// A standard normal sample (`rand_distr`'s ziggurat `StandardNormal`).
 fn gaussian(rng: &mut ChaCha8Rng) -> f64 {
-    let u1: f64 = rng.random::<f64>().max(1e-300);
-    let u2: f64 = rng.random::<f64>();
-    (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+    rng.sample(rand_distr::StandardNormal)
 }
 
 #[cfg(test)]

@@ -78,12 +78,12 @@ impl Controller {
         let mut nom = NominalModel::at(&p, m, self.tau_prev);
         let est = self.estimates(dt, m, &mut status);
 
-        let z = self.altitude_law(&nom, &est, m, r, &mut status);
+        let z = self.altitude_law(dt, &nom, &est, m, r, &mut status);
         // x, y use g = U4/m_T with the thrust floored at 10 % of hover
         nom.set_thrust(&p, z.u.max(0.1 * mt * p.g));
         let (xy, att_ref) = self.horizontal_law(dt, &nom, &est, m, r, &mut status);
-        let att = self.attitude_law(&nom, &est, m, r, &att_ref, &mut status);
-        let arm = self.arm_law(&nom, &est, m, r, &mut status);
+        let att = self.attitude_law(dt, &nom, &est, m, r, &att_ref, &mut status);
+        let arm = self.arm_law(dt, &nom, &est, m, r, &mut status);
         let laws = [att[0], att[1], att[2], z, xy[0], xy[1]];
 
         let a = self
@@ -92,7 +92,7 @@ impl Controller {
         if a.saturated {
             status.insert(Status::ALLOCATION_SATURATED);
         }
-        self.update_estimators(dt, m, &nom, &est, &laws, &arm, &a);
+        self.update_estimators(dt, m, &nom, &est, &laws, &arm, &a, status);
 
         Command {
             u: a.achieved,
@@ -163,6 +163,7 @@ impl Controller {
     /// `acc_ref`.
     fn bracket(
         &self,
+        dt: f32,
         i: usize,
         nom: &NominalModel,
         est: &Estimates,
@@ -172,17 +173,39 @@ impl Controller {
         let g = &self.cfg.gains;
         let f_hat = nom.f[i] + est.ch[i].f_corr;
         let g_hat = nom.g[i] * est.ch[i].rho;
+        let k = self.switching_gain(i);
         let v = desired_acceleration(
             acc_ref,
             g.lambda[i],
             s,
             f_hat,
             est.alpha[i],
-            g.k[i],
+            k,
             g.switching,
-            g.boundary[i],
+            layer(g.boundary[i], k, dt),
         );
         (f_hat, g_hat, v)
+    }
+
+    /// `k_m` of channel `i`: Theorem 1's for `csmc`, Table 4's otherwise.
+    fn switching_gain(&self, i: usize) -> f32 {
+        let g = &self.cfg.gains;
+        if self.variant.uses_theorem1_gains() {
+            g.csmc_k[i]
+        } else {
+            g.k[i]
+        }
+    }
+
+    /// `k_13` and the arm boundary layers: Theorem 1's and `lambda_13 eps` for `csmc`,
+    /// Table 4's and ours otherwise.
+    fn arm_gains(&self) -> ([f32; 2], [f32; 2]) {
+        let g = &self.cfg.gains;
+        if self.variant.uses_theorem1_gains() {
+            (g.csmc_k_arm, g.csmc_boundary_arm)
+        } else {
+            (g.k_arm, g.boundary_arm)
+        }
     }
 
     fn surface(&self, i: usize) -> SlidingSurface {
@@ -195,6 +218,7 @@ impl Controller {
     /// `rho_min / m_T`, the thrust clamped to `[0, 6 F_max]`.
     fn altitude_law(
         &self,
+        dt: f32,
         nom: &NominalModel,
         est: &Estimates,
         m: &Measurement,
@@ -206,7 +230,7 @@ impl Controller {
         let s = self
             .surface(3)
             .eval(m.position[2], m.velocity[2], r.position[2], r.velocity[2]);
-        let (f_hat, g_hat, v) = self.bracket(3, nom, est, &s, r.acceleration[2]);
+        let (f_hat, g_hat, v) = self.bracket(dt, 3, nom, est, &s, r.acceleration[2]);
         let (u4, guarded) = divide_gain(v, g_hat, 0.3 * g.rho_min / p.total_mass());
         if guarded {
             status.insert(Status::GAIN_GUARDED);
@@ -239,7 +263,7 @@ impl Controller {
                 r.position[axis],
                 r.velocity[axis],
             );
-            let (f_hat, g_hat, v) = self.bracket(i, nom, est, &s, r.acceleration[axis]);
+            let (f_hat, g_hat, v) = self.bracket(dt, i, nom, est, &s, r.acceleration[axis]);
             *law = ChannelLaw {
                 s,
                 f_hat,
@@ -263,8 +287,10 @@ impl Controller {
     /// Roll, pitch, yaw (m = 1, 2, 3): `U_m = v_m / g_hat_m`, the gain floored at
     /// `0.5 rho_min |g_m|`; roll and pitch track the filtered references, yaw's error is
     /// wrapped.
+    #[allow(clippy::too_many_arguments)]
     fn attitude_law(
         &self,
+        dt: f32,
         nom: &NominalModel,
         est: &Estimates,
         m: &Measurement,
@@ -284,7 +310,7 @@ impl Controller {
         ];
         let acc_ref = [ddphi_d, ddtheta_d, r.yaw_acceleration];
         core::array::from_fn(|i| {
-            let (f_hat, g_hat, v) = self.bracket(i, nom, est, &s[i], acc_ref[i]);
+            let (f_hat, g_hat, v) = self.bracket(dt, i, nom, est, &s[i], acc_ref[i]);
             let floor = 0.5 * g.rho_min * libm::fabsf(nom.g[i]);
             let (u, guarded) = divide_gain(v, g_hat, floor);
             if guarded {
@@ -303,6 +329,7 @@ impl Controller {
     /// (70)/(94) by a guarded 2x2 solve (paper-notes item 10) with the fuzzy estimates.
     fn arm_law(
         &mut self,
+        dt: f32,
         nom: &NominalModel,
         est: &Estimates,
         m: &Measurement,
@@ -310,6 +337,7 @@ impl Controller {
         status: &mut Status,
     ) -> ArmLaw {
         let g = self.cfg.gains;
+        let (k_arm, boundary_arm) = self.arm_gains();
         let fuzzy = self.variant.uses_fuzzy();
         let arm_est = if fuzzy {
             let e = self.fuzzy.arm(m.joint, m.joint_rate);
@@ -345,9 +373,9 @@ impl Controller {
                 &s[i],
                 f_hat[i],
                 est.alpha_arm[i],
-                g.k_arm[i],
+                k_arm[i],
                 g.switching,
-                g.boundary_arm[i],
+                layer(boundary_arm[i], k_arm[i], dt),
             );
         }
         let tau = if fuzzy {
@@ -372,7 +400,7 @@ impl Controller {
 
     /// Observer (88)-(89) and adaptive-law (71) updates with what was applied: the allocated
     /// `U1..U4`, and for x/y the `U5, U6` that the *measured* attitude produces (20)-(21) with
-    /// the allocated thrust.
+    /// the allocated thrust. The adaptive laws of a channel are gated by [`Self::may_adapt`].
     #[allow(clippy::too_many_arguments)]
     fn update_estimators(
         &mut self,
@@ -383,6 +411,7 @@ impl Controller {
         laws: &[ChannelLaw; 6],
         arm: &ArmLaw,
         a: &Allocation,
+        status: Status,
     ) {
         let g = self.cfg.gains;
         let mt = self.cfg.physical.total_mass();
@@ -411,8 +440,18 @@ impl Controller {
                 &[arm.f_hat[0] + bt[0], arm.f_hat[1] + bt[1]],
             );
         }
+        // reaching-phase rule: remember which surfaces have been reached
+        for i in 0..6 {
+            self.reached[i] |= libm::fabsf(laws[i].s.s) <= g.boundary[i];
+        }
+        for i in 0..2 {
+            self.reached[6 + i] |= libm::fabsf(arm.s[i].s) <= g.boundary_arm[i];
+        }
         if self.variant.uses_fuzzy() {
             for i in 0..6 {
+                if !self.may_adapt(i, status) {
+                    continue;
+                }
                 let bl = g.dead_zone * g.boundary[i];
                 self.fuzzy.adapt_channel(
                     i,
@@ -424,13 +463,44 @@ impl Controller {
                 );
             }
             if let Some(e) = &arm.est {
-                let sd = [
-                    boundary_distance(arm.s[0].s, g.dead_zone * g.boundary_arm[0]),
-                    boundary_distance(arm.s[1].s, g.dead_zone * g.boundary_arm[1]),
-                ];
-                self.fuzzy.adapt_arm(&g, dt, e, sd, arm.tau);
+                // a joint that may not adapt yet gets s_delta = 0 and no leakage
+                let mut ga = g;
+                let open = [self.may_adapt(6, status), self.may_adapt(7, status)];
+                if !(open[0] && open[1]) {
+                    ga.leak = 0.0;
+                }
+                let sd = [0, 1].map(|i| {
+                    if open[i] {
+                        boundary_distance(arm.s[i].s, g.dead_zone * g.boundary_arm[i])
+                    } else {
+                        0.0
+                    }
+                });
+                if open[0] || open[1] {
+                    self.fuzzy.adapt_arm(&ga, dt, e, sd, arm.tau);
+                }
             }
         }
+    }
+
+    /// Whether channel `i` (six channels, then the joints 6, 7) may adapt this step: our
+    /// reaching-phase rule (not before its `s` first entered the boundary layer) and
+    /// anti-windup (not while allocation is saturated, and for x, y not while tilt-limited;
+    /// the arm torques have no limit).
+    fn may_adapt(&self, i: usize, status: Status) -> bool {
+        let g = &self.cfg.gains;
+        if g.reach_first >= 0.5 && !self.reached[i] {
+            return false;
+        }
+        if g.anti_windup >= 0.5 && i < 6 {
+            if status.contains(Status::ALLOCATION_SATURATED) {
+                return false;
+            }
+            if i >= 4 && status.contains(Status::TILT_LIMITED) {
+                return false;
+            }
+        }
+        true
     }
 }
 
@@ -446,4 +516,11 @@ fn channel_velocities(m: &Measurement) -> [f32; 6] {
     let [dphi, dtheta, dpsi] = m.attitude_rate;
     let [vx, vy, vz] = m.velocity;
     [dphi, dtheta, dpsi, vz, vx, vy]
+}
+
+/// **Ours**: the boundary layer a law uses, `max(phi, k dt)`: inside the layer
+/// `s_dot = -(k/phi) s`, whose Euler step at the control period is monotone only for
+/// `k dt / phi <= 1` ([`crate::params::Gains::boundary`]).
+fn layer(phi: f32, k: f32, dt: f32) -> f32 {
+    phi.max(k * dt)
 }

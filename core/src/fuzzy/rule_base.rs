@@ -53,6 +53,8 @@ impl<const N: usize> Firing<N> {
 pub struct RuleBase<const INPUTS: usize, const MFS: usize, const N: usize> {
     sets: [[It2Gaussian; MFS]; INPUTS],
     lower_scale: f32,
+    /// **Ours**: lower-MF standard deviation over the upper one (1 = the paper's (46)).
+    lower_std_ratio: f32,
 }
 
 /// `MFS^INPUTS`, or `None` on overflow.
@@ -89,7 +91,56 @@ impl<const INPUTS: usize, const MFS: usize, const N: usize> RuleBase<INPUTS, MFS
                 s.validate()?;
             }
         }
-        Ok(Self { sets, lower_scale })
+        Ok(Self {
+            sets,
+            lower_scale,
+            lower_std_ratio: 1.0,
+        })
+    }
+
+    /// A rule base whose lower membership functions are `lower_scale * exp(-1/2 ((x - m) /
+    /// (lower_std_ratio * sigma))^2)`: Gaussians with an uncertain standard deviation (the
+    /// standard interval type-2 form of Mendel's book) and, with `lower_scale < 1`, an
+    /// uncertain height too. `lower_std_ratio = 1` is [`Self::new`]. With `lower_std_ratio <
+    /// 1` the lower firing is no constant multiple of the upper one ([`Self::is_proportional`]
+    /// is false), so only the general reducers apply.
+    ///
+    /// Errors: as [`Self::new`], and [`FuzzyError::InvalidLowerScale`] unless
+    /// `0 < lower_std_ratio <= 1`.
+    pub fn with_std_ratio(
+        sets: [[It2Gaussian; MFS]; INPUTS],
+        lower_scale: f32,
+        lower_std_ratio: f32,
+    ) -> Result<Self, FuzzyError> {
+        if !(lower_std_ratio > 0.0 && lower_std_ratio <= 1.0) {
+            return Err(FuzzyError::InvalidLowerScale);
+        }
+        let mut rb = Self::new(sets, lower_scale)?;
+        rb.lower_std_ratio = lower_std_ratio;
+        Ok(rb)
+    }
+
+    /// [`Self::uniform`] with the lower standard deviation `lower_std_ratio` times the upper
+    /// one (see [`Self::with_std_ratio`]).
+    pub fn uniform_with_std_ratio(
+        ranges: [(f32, f32); INPUTS],
+        lower_scale: f32,
+        lower_std_ratio: f32,
+    ) -> Result<Self, FuzzyError> {
+        let u = Self::uniform(ranges, lower_scale)?;
+        Self::with_std_ratio(u.sets, lower_scale, lower_std_ratio)
+    }
+
+    /// The lower-MF standard deviation over the upper one (1 = (46)).
+    pub fn lower_std_ratio(&self) -> f32 {
+        self.lower_std_ratio
+    }
+
+    /// True when every rule's lower firing is the constant `lower_scale^INPUTS` times its upper
+    /// firing (the sets of (46), `lower = c * upper`): then a fast path may replace the general
+    /// type reduction. False for uncertain-standard-deviation sets.
+    pub fn is_proportional(&self) -> bool {
+        self.lower_std_ratio == 1.0
     }
 
     /// A rule base whose `MFS` sets per input have evenly spaced means over `ranges[p] = (lo,
@@ -150,7 +201,39 @@ impl<const INPUTS: usize, const MFS: usize, const N: usize> RuleBase<INPUTS, MFS
                 *m = s.upper(xp);
             }
         }
+        if !self.is_proportional() {
+            let mut lo = [[0.0f32; MFS]; INPUTS];
+            let k = self.lower_exponent_factor();
+            for ((row, sets), &xp) in lo.iter_mut().zip(&self.sets).zip(x) {
+                for (m, s) in row.iter_mut().zip(sets) {
+                    *m = libm::expf(k * s.log_upper(xp));
+                }
+            }
+            return Ok(self.grid_products_apart(&mu, &lo));
+        }
         Ok(self.grid_products(&mu))
+    }
+
+    /// `1 / lower_std_ratio^2`: the lower MF's exponent over the upper one's.
+    fn lower_exponent_factor(&self) -> f32 {
+        1.0 / (self.lower_std_ratio * self.lower_std_ratio)
+    }
+
+    /// Rule products of separately given upper and lower memberships (the lower ones before
+    /// `lower_scale`).
+    fn grid_products_apart(
+        &self,
+        up: &[[f32; MFS]; INPUTS],
+        lo: &[[f32; MFS]; INPUTS],
+    ) -> Firing<N> {
+        let mut f = Firing::<N>::zero();
+        expand(&mut f.upper, up.as_flattened(), MFS);
+        expand(&mut f.lower, lo.as_flattened(), MFS);
+        let c = self.lower_ratio();
+        for l in f.lower.iter_mut() {
+            *l *= c;
+        }
+        f
     }
 
     /// The firing intervals (47)-(48) multiplied by one positive constant, `1 / prod_p max_j
@@ -162,7 +245,8 @@ impl<const INPUTS: usize, const MFS: usize, const N: usize> RuleBase<INPUTS, MFS
     pub fn firing_scaled(&self, x: &[f32; INPUTS]) -> Result<Firing<N>, FuzzyError> {
         check_inputs(x)?;
         let mut mu = [[0.0f32; MFS]; INPUTS];
-        for ((row, sets), &xp) in mu.iter_mut().zip(&self.sets).zip(x) {
+        let mut lower = [[0.0f32; MFS]; INPUTS];
+        for (((row, lo), sets), &xp) in mu.iter_mut().zip(lower.iter_mut()).zip(&self.sets).zip(x) {
             let mut amax = f32::NEG_INFINITY;
             for (m, s) in row.iter_mut().zip(sets) {
                 let a = s.log_upper(xp);
@@ -173,9 +257,19 @@ impl<const INPUTS: usize, const MFS: usize, const N: usize> RuleBase<INPUTS, MFS
                 // |x - m| / std overflowed for every set: the input is out of any sane range.
                 return Err(FuzzyError::NonFiniteInput);
             }
+            if !self.is_proportional() {
+                // lower exponent k a <= a <= amax: the scaled lower MF stays in [0, 1]
+                let k = self.lower_exponent_factor();
+                for (l, &a) in lo.iter_mut().zip(row.iter()) {
+                    *l = libm::expf(k * a - amax);
+                }
+            }
             for m in row.iter_mut() {
                 *m = libm::expf(*m - amax);
             }
+        }
+        if !self.is_proportional() {
+            return Ok(self.grid_products_apart(&mu, &lower));
         }
         Ok(self.grid_products(&mu))
     }
@@ -312,6 +406,55 @@ pub fn grid_firing(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Uncertain-standard-deviation sets: `lower <= upper`, the lower firing is the product of
+    /// the narrower Gaussians (checked against a direct evaluation), it is *not* a constant
+    /// multiple of the upper firing, `is_proportional` says so, and the scaled firing is the
+    /// unscaled one times one constant for both bounds.
+    #[test]
+    fn uncertain_std_sets_are_not_proportional() {
+        let ranges = [(-1.0f32, 1.0f32), (-2.0, 2.0)];
+        let prop = RuleBase::<2, 3, 9>::uniform(ranges, 0.8).unwrap();
+        assert!(prop.is_proportional());
+        let rb = RuleBase::<2, 3, 9>::uniform_with_std_ratio(ranges, 1.0, 0.7).unwrap();
+        assert!(!rb.is_proportional());
+        assert_eq!(rb.lower_std_ratio(), 0.7);
+        assert!(RuleBase::<2, 3, 9>::uniform_with_std_ratio(ranges, 1.0, 0.0).is_err());
+        assert!(RuleBase::<2, 3, 9>::uniform_with_std_ratio(ranges, 1.0, 1.5).is_err());
+        let mut ratios = std::vec::Vec::new();
+        for &x in &[[0.3f32, -0.7], [-0.9, 1.9], [0.05, 0.0]] {
+            let f = rb.firing(&x).unwrap();
+            let fs = rb.firing_scaled(&x).unwrap();
+            for l in 0..9 {
+                let js = rb.rule_sets(l);
+                let mut lo = 1.0f64;
+                for p in 0..2 {
+                    let st = rb.sets()[p][js[p]];
+                    let d = (x[p] as f64 - st.mean as f64) / (0.7 * st.std as f64);
+                    lo *= (-0.5 * d * d).exp();
+                }
+                assert!(f.lower[l] <= f.upper[l]);
+                assert!(
+                    (f.lower[l] as f64 - lo).abs() <= 1e-5 * lo + 1e-30,
+                    "rule {l}: {} vs {lo}",
+                    f.lower[l]
+                );
+                if f.upper[l] > 1e-20 {
+                    ratios.push(f.lower[l] / f.upper[l]);
+                    // scaling by one constant: same ratio for the scaled firing
+                    let c = fs.upper[l] / f.upper[l];
+                    assert!((fs.lower[l] - c * f.lower[l]).abs() <= 1e-5 * fs.lower[l].max(1e-30));
+                }
+            }
+        }
+        let (mn, mx) = ratios
+            .iter()
+            .fold((f32::INFINITY, 0.0f32), |(a, b), &r| (a.min(r), b.max(r)));
+        assert!(
+            mx - mn > 0.3,
+            "lower/upper ratio barely varies: [{mn}, {mx}]"
+        );
+    }
 
     const U: f64 = 1.0 / 16_777_216.0;
 
