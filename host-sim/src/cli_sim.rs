@@ -2,7 +2,7 @@
 //! by the plots work).
 
 use mmuav_core::controller::Variant;
-use mmuav_sim::metrics::{ControllerSummary, Summary};
+use mmuav_sim::metrics::{ControllerSummary, PerOutput, Summary, OUTPUTS};
 use mmuav_sim::output;
 use mmuav_sim::runner::{self, RunOptions};
 use mmuav_sim::scenario::Scenario;
@@ -13,7 +13,8 @@ use std::path::{Path, PathBuf};
 pub struct RunArgs {
     /// Scenario file (TOML), e.g. scenarios/scenario2.toml.
     pub scenario: PathBuf,
-    /// Controller: csmc, adaptive-t2, pt2fasmc or pt2fasmc-type1.
+    /// Controller: csmc, csmc-paper, csmc-dob, adaptive-t2, pt2fasmc, pt2fasmc-type1 or
+    /// pt2fasmc-usd.
     #[arg(long, short, value_parser = parse_variant)]
     pub controller: Variant,
     /// Output directory (DIR/<controller>/timeseries.csv, events.csv, DIR/summary.json).
@@ -204,7 +205,10 @@ pub fn tables(s: &Summary, dt: f64) -> String {
     let mut o = String::new();
     let ctrls = ordered(s);
     let _ = writeln!(o, "\nScenario {} ({} s)\n", s.scenario, s.duration_s);
-    let _ = writeln!(o, "Table 5: chattering energy, p = 4500 samples");
+    let _ = writeln!(
+        o,
+        "Table 5: paper J1/J2 (104)-(105), p = 4500 samples (J1 is mostly U4's trim thrust)"
+    );
     let _ = writeln!(o, "{:<24} {:>12} {:>12}", "Controller", "J1", "J2");
     for (name, j1, j2) in PAPER_TABLE5 {
         let _ = writeln!(
@@ -229,16 +233,18 @@ pub fn tables(s: &Summary, dt: f64) -> String {
             }
         );
     }
-    if let (Some(c), Some(p)) = (s.controllers.get("csmc"), s.controllers.get("pt2fasmc")) {
-        let _ = writeln!(
-            o,
-            "{:<24} {:>12.2} {:>12.2}   (paper: {:.2}, {:.2})",
-            "ratio CSMC/PT2FASMC",
-            c.j1 / p.j1,
-            c.j2 / p.j2,
-            6.13 / 1.03,
-            5.73 / 2.28
-        );
+    for base in ["csmc-paper", "csmc"] {
+        if let (Some(c), Some(p)) = (s.controllers.get(base), s.controllers.get("pt2fasmc")) {
+            let _ = writeln!(
+                o,
+                "{:<24} {:>12.2} {:>12.2}   (paper CSMC/PT2ASMC: {:.2}, {:.2})",
+                format!("ratio {base}/pt2fasmc"),
+                c.j1 / p.j1,
+                c.j2 / p.j2,
+                6.13 / 1.03,
+                5.73 / 2.28
+            );
+        }
     }
     let _ = writeln!(
         o,
@@ -275,6 +281,77 @@ pub fn tables(s: &Summary, dt: f64) -> String {
                 if c.diverged { "  (diverged)" } else { "" }
             );
         }
+    }
+    let from = ctrls.first().map_or(0.0, |(_, c)| c.after_transient.from_s);
+    for (title, pick) in [
+        (
+            "ISE, whole run".to_string(),
+            (|c: &ControllerSummary| c.ise) as fn(&ControllerSummary) -> PerOutput,
+        ),
+        (
+            format!("ISE after the initial transient (t >= {from} s)"),
+            |c: &ControllerSummary| c.after_transient.ise,
+        ),
+        (
+            format!("IAE after the initial transient (t >= {from} s)"),
+            |c: &ControllerSummary| c.after_transient.iae,
+        ),
+        (
+            format!("ITAE after the initial transient (t >= {from} s)"),
+            |c: &ControllerSummary| c.after_transient.itae,
+        ),
+    ] {
+        let _ = writeln!(o, "\n{title}");
+        let _ = write!(o, "{:<24}", "Controller");
+        for n in OUTPUTS {
+            let _ = write!(o, " {n:>10}");
+        }
+        let _ = writeln!(o);
+        for &(name, c) in &ctrls {
+            let _ = write!(o, "{name:<24}");
+            for v in pick(c).to_array() {
+                let _ = write!(o, " {}", num(v));
+            }
+            let _ = writeln!(o, "{}", if c.diverged { "  (diverged)" } else { "" });
+        }
+    }
+    let _ = writeln!(
+        o,
+        "\nChattering at the control rate: increment energy 1/2 sum |dv|^2 and total variation \
+         sum |dv|_1"
+    );
+    let _ = writeln!(
+        o,
+        "{:<24} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10}",
+        "Controller", "IE U1..U3", "IE tau", "IE rotors", "TV U1..U3", "TV tau", "TV rotors"
+    );
+    for &(name, c) in &ctrls {
+        let (e, t) = (c.chattering.increment_energy, c.chattering.total_variation);
+        let _ = writeln!(
+            o,
+            "{name:<24} {} {} {} {} {} {}{}",
+            num(e.u1_u3),
+            num(e.tau),
+            num(e.rotors),
+            num(t.u1_u3),
+            num(t.tau),
+            num(t.rotors),
+            if c.diverged { "  (diverged)" } else { "" }
+        );
+    }
+    let _ = writeln!(o, "\nFraction of steps with a status flag");
+    let _ = writeln!(
+        o,
+        "{:<24} {:>12} {:>12} {:>12}",
+        "Controller", "tilt-limited", "alloc-sat", "gain-guarded"
+    );
+    for &(name, c) in &ctrls {
+        let f = c.status_fraction;
+        let _ = writeln!(
+            o,
+            "{name:<24} {:>12.4} {:>12.4} {:>12.4}",
+            f.tilt_limited, f.allocation_saturated, f.gain_guarded
+        );
     }
     let _ = writeln!(o, "\nWall time (real-time factor = simulated s / wall s)");
     for &(name, c) in &ctrls {

@@ -13,9 +13,21 @@
 //!   allocated `U` of (6), and `Command::tau`), in N m and N. With `p = 4500` over 45 s at
 //!   1 kHz this is every 10th step (every 10 ms).
 //!
+//! - after the initial transient (`from_s = [metrics] transient_s`, default 5 s): the same
+//!   ISE, IAE and ITAE over the steps with `t_i >= from_s` only (ITAE still weighs by the
+//!   absolute `t_i`);
+//! - chattering at the control rate, over consecutive steps `k = 1..N-1` of a command vector
+//!   `v` (`U1..U3` in N m, `tau` in N m, the six commanded rotor forces `Command::rotor_forces`
+//!   in N): increment energy `1/2 sum_k ||v_k - v_(k-1)||_2^2` and total variation
+//!   `sum_k ||v_k - v_(k-1)||_1`. Unlike J1 (which U4's trim thrust dominates) these vanish
+//!   for a constant command and grow with every switch;
+//! - status fractions: the share of steps whose status has `TILT_LIMITED`,
+//!   `ALLOCATION_SATURATED`, `GAIN_GUARDED`.
+//!
 //! Angles (psi, q1, q2) enter in radians.
 
 use crate::sim::StepRecord;
+use mmuav_core::signals::Status;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -76,10 +88,64 @@ pub struct ControllerSummary {
     pub max_abs_error: PerOutput,
     /// Whether the run left the envelope or went non-finite (and was stopped).
     pub diverged: bool,
+    /// ISE, IAE, ITAE after the initial transient.
+    pub after_transient: AfterTransient,
+    /// Increment energy and total variation of the commands at the control rate.
+    pub chattering: Chattering,
+    /// Fraction of the steps with each status flag.
+    pub status_fraction: StatusFraction,
     /// Control steps simulated.
     pub steps: u64,
     /// Wall-clock time of the run, s.
     pub wall_s: f64,
+}
+
+/// ISE, IAE, ITAE over `t >= from_s`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AfterTransient {
+    /// Start of the window, s.
+    pub from_s: f64,
+    /// Integral of squared error over the window.
+    pub ise: PerOutput,
+    /// Integral of absolute error over the window.
+    pub iae: PerOutput,
+    /// Integral of time times absolute error over the window (absolute time).
+    pub itae: PerOutput,
+}
+
+/// One chattering figure for the three command vectors.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PerCommand {
+    /// `U1..U3`, N m.
+    pub u1_u3: f64,
+    /// `tau1, tau2`, N m.
+    pub tau: f64,
+    /// The six commanded rotor forces, N.
+    pub rotors: f64,
+}
+
+/// Chattering at the control rate.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Chattering {
+    /// `1/2 sum_k ||v_k - v_(k-1)||^2`.
+    pub increment_energy: PerCommand,
+    /// `sum_k ||v_k - v_(k-1)||_1`.
+    pub total_variation: PerCommand,
+}
+
+/// Fraction of the steps with a status flag.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StatusFraction {
+    /// `TILT_LIMITED`.
+    pub tilt_limited: f64,
+    /// `ALLOCATION_SATURATED`.
+    pub allocation_saturated: f64,
+    /// `GAIN_GUARDED`.
+    pub gain_guarded: f64,
 }
 
 /// `summary.json`.
@@ -108,6 +174,22 @@ pub struct Accumulator {
     j1: f64,
     j2: f64,
     steps: u64,
+    from_s: f64,
+    late: [[f64; 6]; 3],
+    prev: Option<[f32; 11]>,
+    energy: [f64; 3],
+    variation: [f64; 3],
+    flags: [u64; 3],
+}
+
+/// `U1..U3`, `tau`, rotor forces of a command, in one vector.
+fn command_vector(r: &StepRecord) -> [f32; 11] {
+    let c = &r.command;
+    let mut v = [0.0f32; 11];
+    v[..3].copy_from_slice(&c.u[..3]);
+    v[3..5].copy_from_slice(&c.tau);
+    v[5..].copy_from_slice(&c.rotor_forces);
+    v
 }
 
 impl Accumulator {
@@ -125,7 +207,19 @@ impl Accumulator {
             j1: 0.0,
             j2: 0.0,
             steps: 0,
+            from_s: 5.0,
+            late: [[0.0; 6]; 3],
+            prev: None,
+            energy: [0.0; 3],
+            variation: [0.0; 3],
+            flags: [0; 3],
         }
+    }
+
+    /// The start of the after-transient window, s (default 5).
+    pub fn with_transient(mut self, from_s: f64) -> Self {
+        self.from_s = from_s;
+        self
     }
 
     /// The tracking errors `o_d - o` of a record, [`OUTPUTS`] order.
@@ -152,6 +246,31 @@ impl Accumulator {
             self.iae[i] += a * self.dt;
             self.itae[i] += r.t * a * self.dt;
             self.max_abs[i] = self.max_abs[i].max(a);
+            if r.t >= self.from_s {
+                self.late[0][i] += ei * ei * self.dt;
+                self.late[1][i] += a * self.dt;
+                self.late[2][i] += r.t * a * self.dt;
+            }
+        }
+        let v = command_vector(r);
+        if let Some(p) = self.prev {
+            for (g, range) in [(0usize, 0..3), (1, 3..5), (2, 5..11)] {
+                for j in range {
+                    let d = v[j] as f64 - p[j] as f64;
+                    self.energy[g] += 0.5 * d * d;
+                    self.variation[g] += d.abs();
+                }
+            }
+        }
+        self.prev = Some(v);
+        for (n, flag) in self.flags.iter_mut().zip([
+            Status::TILT_LIMITED,
+            Status::ALLOCATION_SATURATED,
+            Status::GAIN_GUARDED,
+        ]) {
+            if r.command.status.contains(flag) {
+                *n += 1;
+            }
         }
         if self.next_k < self.p && r.step == self.next_k * self.total_steps / self.p {
             let u = &r.command.u;
@@ -178,6 +297,32 @@ impl Accumulator {
             j2: self.j2,
             max_abs_error: PerOutput::from_array(self.max_abs),
             diverged,
+            after_transient: AfterTransient {
+                from_s: self.from_s,
+                ise: PerOutput::from_array(self.late[0]),
+                iae: PerOutput::from_array(self.late[1]),
+                itae: PerOutput::from_array(self.late[2]),
+            },
+            chattering: Chattering {
+                increment_energy: PerCommand {
+                    u1_u3: self.energy[0],
+                    tau: self.energy[1],
+                    rotors: self.energy[2],
+                },
+                total_variation: PerCommand {
+                    u1_u3: self.variation[0],
+                    tau: self.variation[1],
+                    rotors: self.variation[2],
+                },
+            },
+            status_fraction: {
+                let n = self.steps.max(1) as f64;
+                StatusFraction {
+                    tilt_limited: self.flags[0] as f64 / n,
+                    allocation_saturated: self.flags[1] as f64 / n,
+                    gain_guarded: self.flags[2] as f64 / n,
+                }
+            },
             steps: self.steps,
             wall_s,
         }
@@ -214,5 +359,44 @@ mod tests {
         assert!((s.j2 - 0.5 * 2.0 * 4500.0).abs() < 1e-6);
         assert_eq!(s.ise.y, 0.0);
         assert!((s.max_abs_error.x - 0.1).abs() < 1e-12);
+        // a constant command does not chatter; 40 s of the 45 are after the transient
+        assert_eq!(s.chattering.increment_energy.u1_u3, 0.0);
+        assert_eq!(s.chattering.total_variation.tau, 0.0);
+        assert!((s.after_transient.ise.x - 0.01 * 40.0).abs() < 1e-6);
+        assert_eq!(s.status_fraction.tilt_limited, 0.0);
+    }
+
+    #[test]
+    fn alternating_command_gives_closed_form_chattering_and_flag_fractions() {
+        // U1 alternates +-1 every step (a switch of 2 N m): energy 1/2 * 4 per step, variation 2;
+        // every second step tilt-limited.
+        let n = 1000u64;
+        let mut acc = Accumulator::new(1e-3, n, 10).with_transient(0.5);
+        for i in 0..n {
+            let mut r = StepRecord {
+                step: i,
+                t: i as f64 * 1e-3,
+                ..Default::default()
+            };
+            r.command.u[0] = if i % 2 == 0 { 1.0 } else { -1.0 };
+            r.command.rotor_forces[3] = i as f32; // a ramp: variation 1 per step
+            if i % 2 == 1 {
+                r.command.status = Status::TILT_LIMITED;
+            }
+            r.reference.position[1].v = if r.t >= 0.5 { 1.0 } else { 0.0 };
+            acc.push(&r);
+        }
+        let s = acc.finish(false, 0.0);
+        let k = (n - 1) as f64;
+        assert!((s.chattering.increment_energy.u1_u3 - 2.0 * k).abs() < 1e-9);
+        assert!((s.chattering.total_variation.u1_u3 - 2.0 * k).abs() < 1e-9);
+        assert!((s.chattering.total_variation.rotors - k).abs() < 1e-9);
+        assert!((s.chattering.increment_energy.rotors - 0.5 * k).abs() < 1e-9);
+        assert_eq!(s.chattering.total_variation.tau, 0.0);
+        assert!((s.status_fraction.tilt_limited - 0.5).abs() < 1e-12);
+        assert_eq!(s.status_fraction.allocation_saturated, 0.0);
+        assert_eq!(s.after_transient.from_s, 0.5);
+        assert!((s.after_transient.ise.y - 0.5).abs() < 1e-9);
+        assert!((s.ise.y - s.after_transient.ise.y).abs() < 1e-12);
     }
 }

@@ -45,7 +45,8 @@ pub fn run_controller(
         scenario.dt(),
         total,
         scenario.metrics.chattering_samples as u64,
-    );
+    )
+    .with_transient(scenario.metrics.transient_s);
     let mut writer = match dir {
         Some(d) => {
             let sub = d.join(variant.name());

@@ -353,12 +353,20 @@ pub struct ControllerSpec {
 pub struct MetricsSpec {
     /// Number of evenly spaced samples of J1, J2 (104)-(105).
     pub chattering_samples: u32,
+    /// Start of the after-transient window of ISE/IAE/ITAE, s (default 5).
+    #[serde(default = "default_transient_s")]
+    pub transient_s: f64,
+}
+
+fn default_transient_s() -> f64 {
+    5.0
 }
 
 impl Default for MetricsSpec {
     fn default() -> Self {
         Self {
             chattering_samples: 4500,
+            transient_s: default_transient_s(),
         }
     }
 }
@@ -630,6 +638,12 @@ impl Scenario {
             }
             cfg.set_param(k, *v)
                 .map_err(|e| ScenarioError::Invalid(format!("controller.params.{k}: {e}")))?;
+        }
+        if !(self.metrics.transient_s.is_finite() && self.metrics.transient_s >= 0.0) {
+            return Err(ScenarioError::Invalid(format!(
+                "metrics.transient_s: must be finite and >= 0 (got {})",
+                self.metrics.transient_s
+            )));
         }
         if self.metrics.chattering_samples == 0 {
             return Err(ScenarioError::Invalid(
