@@ -1,0 +1,1146 @@
+//! # The paper's figures, drawn from the files of a run
+//!
+//! [`draw_all`] reads a run directory written by `mmuav-sim run` / `compare`:
+//!
+//! - `DIR/<controller>/timeseries.csv` (required per controller; one row per recorded step, the
+//!   column names of the "Run output files" contract: `t, x, y, z, phi, theta, psi, x_d, ...`),
+//! - `DIR/<controller>/events.csv` (optional: `t, kind, target, magnitude, description`),
+//! - `DIR/summary.json` (optional: the figures of merit of issue 4's schema),
+//!
+//! and writes each figure as PNG and SVG into `DIR/plots/`. All controllers found are overlaid in
+//! one figure, in a fixed colour per controller; references (and the true disturbances (103)) are
+//! black dashed; fault, mass-change, disturbance and divergence events are numbered grey vertical
+//! lines explained in a footer.
+//!
+//! | file stem (Scenario 1 / 2)  | paper figure | content |
+//! |-----------------------------|--------------|---------|
+//! | `fig06` / `fig16_position_yaw` | 6 / 16 | x, y, z, ψ with references |
+//! | `fig07` / `fig17_attitude_arm` | 7 / 17 | φ, θ, q1, q2 with references |
+//! | `fig08` / `fig18_rotor_forces` | 8 / 18 | the six rotor forces F1..F6 |
+//! | `fig09` / `fig19_control_inputs` | 9 / 19 | U1..U4 |
+//! | `fig10` / `fig20_arm_torques` | 10 / 20 | τ1, τ2 |
+//! | `fig11` / `fig21_disturbances_1_4` | 11 / 21 | estimates of α1..α4 against the true ones |
+//! | `fig12` / `fig22_disturbances_5_7` | 12 / 22 | estimates of α5, α6, α71, α72 against the true ones |
+//! | `fig13` / `fig23_path_3d` | 13 / 23 | the 3D path (projected 3D line chart) |
+//! | `fig14` / `fig24_sliding_position_yaw` | 14 / 24 | s_x, s_y, s_z, s_ψ |
+//! | `fig15` / `fig25_sliding_attitude_arm` | 15 / 25 | s_φ, s_θ, s_q1, s_q2 |
+//! | `fig26_criteria` | 26 | ISE / IAE / ITAE bars for x, y, z (needs `summary.json`) |
+//! | `chattering` | - (ours) | increment energy and total variation of U1..U3, τ, rotor forces per controller, log scale (needs `summary.json` with `chattering`) |
+//!
+//! The scenario (hence the figure numbers) is taken from `summary.json`'s `"scenario"` field; when
+//! it names neither scenario 1 nor 2 the stems carry no `figNN_` prefix.
+//!
+//! Text is drawn with the Ubuntu Light typeface embedded by `epaint_default_fonts` (registered with
+//! plotters' `ab_glyph` backend), so nothing depends on the fonts of the machine. Long series are
+//! reduced to at most [`MAX_DRAWN_POINTS`] points per curve by min/max decimation, which keeps the
+//! envelope of chattering signals.
+//!
+//! Errors ([`PlotError`]) name the file, and for CSV fields the line and the column; nothing here
+//! panics on bad input. A column the contract lists but a file lacks only removes that curve (for
+//! example `dhat_*` from a controller without an observer); an estimate column that is zero
+//! throughout (the contract's "0 when no observer") is not drawn either.
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+mod bars;
+mod data;
+mod path3d;
+#[cfg(test)]
+mod tests;
+mod time_figure;
+
+use data::{controller_rank, io_err, longest, same_in_all, segments};
+pub use data::{
+    decimate, read_events, read_run, read_runs, read_summary, AxisMetrics, ControllerSummary,
+    Event, Run, Summary,
+};
+
+/// Name of the output sub-directory of a run directory.
+pub const PLOT_DIR: &str = "plots";
+
+/// Upper bound of the points drawn per curve (min/max decimation above it).
+pub const MAX_DRAWN_POINTS: usize = 4000;
+
+/// Columns of `timeseries.csv` that must be present (the rest of the contract is optional).
+pub const REQUIRED_COLUMNS: [&str; 7] = ["t", "x", "y", "z", "phi", "theta", "psi"];
+
+/// Every numeric column of the contract that a figure uses: the writer's
+/// [`TIMESERIES_HEADER`](crate::output::TIMESERIES_HEADER) without its last column, `status`,
+/// which is not drawn.
+pub const KNOWN_COLUMNS: &[&str] = match crate::output::TIMESERIES_HEADER.split_last() {
+    Some((_status, numeric)) => numeric,
+    None => &[],
+};
+
+/// Table 6 of the paper, "proposed control method" row: (ISE, IAE, ITAE) for x, y, z.
+const PAPER_TABLE6: [[f64; 3]; 3] = [[0.12, 0.11, 0.012], [1.34, 1.02, 0.12], [10.24, 7.21, 1.32]];
+
+/// Why the figures could not be drawn.
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    /// A file or directory could not be read, created or written.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file or directory.
+        path: PathBuf,
+        /// The operating-system error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A CSV field that is not a number (or not the expected type).
+    #[error("{}: line {line}, column `{column}`: {message}", path.display())]
+    Field {
+        /// The CSV file.
+        path: PathBuf,
+        /// 1-based line number in the file.
+        line: u64,
+        /// The header name of the column.
+        column: String,
+        /// What is wrong with the field.
+        message: String,
+    },
+    /// A required column is absent from a CSV header.
+    #[error("{}: missing required column `{column}`", path.display())]
+    MissingColumn {
+        /// The CSV file.
+        path: PathBuf,
+        /// The column that is absent.
+        column: String,
+    },
+    /// A structural problem of a file (CSV record length, JSON syntax or schema, no data rows).
+    #[error("{}: {message}", path.display())]
+    Malformed {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with it.
+        message: String,
+    },
+    /// The run directory holds no `<controller>/timeseries.csv`.
+    #[error("{}: no run found (expected <controller>/timeseries.csv below it)", dir.display())]
+    NoRuns {
+        /// The directory searched.
+        dir: PathBuf,
+    },
+    /// The embedded font could not be registered with plotters.
+    #[error("cannot register the embedded font: {0}")]
+    Font(String),
+    /// Plotters failed to draw or encode a figure.
+    #[error("drawing {}: {message}", path.display())]
+    Draw {
+        /// The output file.
+        path: PathBuf,
+        /// The plotters error.
+        message: String,
+    },
+}
+
+// ---------------------------------------------------------------------------------------------
+// Style
+// ---------------------------------------------------------------------------------------------
+
+const FONT: &str = "sans-serif";
+const REF_COLOR: RGBColor = RGBColor(0, 0, 0);
+const GRID_COLOR: RGBColor = RGBColor(215, 215, 215);
+const LIGHT_GRID_COLOR: RGBColor = RGBColor(240, 240, 240);
+const EVENT_COLOR: RGBColor = RGBColor(120, 120, 120);
+const PAPER_COLOR: RGBColor = RGBColor(150, 150, 150);
+/// Palette of controllers beyond the four known ones.
+const PALETTE: [RGBColor; 6] = [
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+    RGBColor(127, 127, 127),
+];
+
+fn controller_color(name: &str, index: usize) -> RGBColor {
+    match name {
+        "csmc" => RGBColor(214, 39, 40),
+        "adaptive-t2" => RGBColor(255, 127, 14),
+        "pt2fasmc" => RGBColor(31, 119, 180),
+        "pt2fasmc-type1" => RGBColor(44, 160, 44),
+        "csmc-paper" => RGBColor(140, 86, 75),
+        "csmc-dob" => RGBColor(148, 103, 189),
+        "pt2fasmc-usd" => RGBColor(23, 190, 207),
+        _ => PALETTE[index % PALETTE.len()],
+    }
+}
+
+/// Registers the embedded typeface once per process.
+fn register_fonts() -> Result<(), PlotError> {
+    static DONE: OnceLock<Result<(), String>> = OnceLock::new();
+    DONE.get_or_init(|| {
+        plotters::style::register_font(FONT, FontStyle::Normal, epaint_default_fonts::UBUNTU_LIGHT)
+            .map_err(|_| {
+                "Ubuntu-Light from epaint_default_fonts is not a valid font".to_string()
+            })?;
+        plotters::style::register_font(
+            "monospace",
+            FontStyle::Normal,
+            epaint_default_fonts::HACK_REGULAR,
+        )
+        .map_err(|_| "Hack-Regular from epaint_default_fonts is not a valid font".to_string())
+    })
+    .clone()
+    .map_err(PlotError::Font)
+}
+
+fn font(size: u32) -> TextStyle<'static> {
+    (FONT, size).into_font().color(&BLACK)
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Dash {
+    Solid,
+    Dashed,
+}
+
+#[derive(Debug, Clone)]
+struct LegendItem {
+    label: String,
+    color: RGBColor,
+    dash: Dash,
+    /// The run it names (`None`: a reference or other non-run item).
+    run: Option<usize>,
+}
+
+// ---------------------------------------------------------------------------------------------
+// Figure descriptions (backend independent)
+// ---------------------------------------------------------------------------------------------
+
+#[derive(Debug, Clone)]
+struct Curve {
+    /// The run whose measured column this is (`None` for a reference).
+    run: Option<usize>,
+    color: RGBColor,
+    dash: Dash,
+    points: Vec<(f64, f64)>,
+}
+
+#[derive(Debug, Clone)]
+struct Panel {
+    title: String,
+    y_label: String,
+    curves: Vec<Curve>,
+}
+
+/// A numbered event line.
+#[derive(Debug, Clone)]
+struct Marker {
+    t: f64,
+    color: RGBColor,
+}
+
+#[derive(Debug, Clone)]
+struct Header {
+    title: String,
+    legend: Vec<LegendItem>,
+    /// Footer lines (event list).
+    footer: Vec<String>,
+}
+
+#[derive(Debug, Clone)]
+struct TimeFigure {
+    header: Header,
+    panels: Vec<Panel>,
+    cols: usize,
+    t_range: (f64, f64),
+    markers: Vec<Marker>,
+    size: (u32, u32),
+}
+
+#[derive(Debug, Clone)]
+struct Curve3 {
+    color: RGBColor,
+    dash: Dash,
+    points: Vec<(f64, f64, f64)>,
+    /// The run diverged: its path does not set the axes and is cut where it leaves them.
+    diverged: bool,
+}
+
+#[derive(Debug, Clone)]
+struct PathFigure {
+    header: Header,
+    curves: Vec<Curve3>,
+}
+
+#[derive(Debug, Clone)]
+struct BarSeries {
+    color: RGBColor,
+    /// The run was stopped as diverged (its integrals cover a shorter time).
+    diverged: bool,
+    /// `values[criterion][axis]`.
+    values: [[Option<f64>; 3]; 3],
+}
+
+#[derive(Debug, Clone)]
+struct BarFigure {
+    header: Header,
+    series: Vec<BarSeries>,
+}
+
+type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
+
+trait Figure {
+    fn size(&self) -> (u32, u32);
+    /// `bitmap`: the target is the PNG rasteriser (see [`draw_polyline`]).
+    fn render<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        bitmap: bool,
+    ) -> DrawResult<DB>;
+}
+
+fn save<F: Figure>(fig: &F, dir: &Path, stem: &str) -> Result<Vec<PathBuf>, PlotError> {
+    let png = dir.join(format!("{stem}.png"));
+    let svg = dir.join(format!("{stem}.svg"));
+    let draw_err = |path: &Path, e: String| PlotError::Draw {
+        path: path.to_path_buf(),
+        message: e,
+    };
+    {
+        let root = BitMapBackend::new(&png, fig.size()).into_drawing_area();
+        fig.render(&root, true)
+            .map_err(|e| draw_err(&png, e.to_string()))?;
+        root.present().map_err(|e| draw_err(&png, e.to_string()))?;
+    }
+    {
+        let root = SVGBackend::new(&svg, fig.size()).into_drawing_area();
+        fig.render(&root, false)
+            .map_err(|e| draw_err(&svg, e.to_string()))?;
+        root.present().map_err(|e| draw_err(&svg, e.to_string()))?;
+    }
+    Ok(vec![png, svg])
+}
+
+/// Draws title, legend and footer; returns the body area.
+fn draw_header<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    h: &Header,
+) -> Result<DrawingArea<DB, Shift>, DrawingAreaErrorKind<DB::ErrorType>> {
+    root.fill(&WHITE)?;
+    let (w, _) = root.dim_in_pixel();
+    let (title, rest) = root.split_vertically(46);
+    title.draw(&Text::new(
+        h.title.clone(),
+        ((w / 2) as i32, 12),
+        font(24).pos(plotters::style::text_anchor::Pos::new(
+            plotters::style::text_anchor::HPos::Center,
+            plotters::style::text_anchor::VPos::Top,
+        )),
+    ))?;
+    let (legend, rest) = rest.split_vertically(32);
+    let lf = font(17);
+    let mut x = 60i32;
+    for item in &h.legend {
+        let y = 14;
+        match item.dash {
+            Dash::Solid => legend.draw(&PathElement::new(
+                vec![(x, y), (x + 36, y)],
+                item.color.stroke_width(3),
+            ))?,
+            Dash::Dashed => {
+                for k in 0..3 {
+                    legend.draw(&PathElement::new(
+                        vec![(x + 14 * k, y), (x + 14 * k + 8, y)],
+                        item.color.stroke_width(2),
+                    ))?;
+                }
+            }
+        }
+        legend.draw(&Text::new(item.label.clone(), (x + 44, y - 9), lf.clone()))?;
+        let (tw, _) = legend.estimate_text_size(&item.label, &lf)?;
+        x += 44 + tw as i32 + 30;
+    }
+    let footer_h = if h.footer.is_empty() {
+        6
+    } else {
+        10 + 20 * h.footer.len() as u32
+    };
+    let (_, total_h) = rest.dim_in_pixel();
+    let (body, footer) = rest.split_vertically(total_h.saturating_sub(footer_h));
+    let ff = font(15);
+    for (i, line) in h.footer.iter().enumerate() {
+        footer.draw(&Text::new(
+            line.clone(),
+            (20, 4 + 20 * i as i32),
+            ff.clone(),
+        ))?;
+    }
+    Ok(body)
+}
+
+/// Largest magnitude an axis shows: values beyond it (a diverging run) are drawn at the edge.
+const AXIS_LIMIT: f64 = 1e12;
+
+/// Axis range over the finite values, with a margin; within `+-AXIS_LIMIT`.
+fn finite_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in values.filter(|v| v.is_finite()) {
+        let v = v.clamp(-AXIS_LIMIT, AXIS_LIMIT);
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if !lo.is_finite() {
+        return (-1.0, 1.0);
+    }
+    let span = hi - lo;
+    if span <= 1e-12 * (1.0 + lo.abs().max(hi.abs())) {
+        let pad = (0.1 * lo.abs()).max(0.1);
+        return (lo - pad, hi + pad);
+    }
+    (lo - 0.06 * span, hi + 0.06 * span)
+}
+
+/// A tick label for an axis spanning `span`: decimals from the span, zero printed as `0`.
+fn tick_label(v: f64, span: f64) -> String {
+    let span = if span.is_finite() && span > 0.0 {
+        span
+    } else {
+        1.0
+    };
+    if v.abs() <= 1e-6 * span {
+        return "0".into();
+    }
+    let a = v.abs();
+    if a >= 1e5 || span < 1e-3 {
+        return format!("{v:.2e}");
+    }
+    let decimals = (-(span / 10.0).log10()).ceil().clamp(0.0, 6.0) as usize;
+    let s = format!("{v:.decimals$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
+}
+
+/// A number in running text (event times and magnitudes, bar values): 3 significant digits,
+/// trailing zeros dropped.
+fn number(v: f64) -> String {
+    let a = v.abs();
+    if a == 0.0 {
+        "0".into()
+    } else if !(1e-3..1e5).contains(&a) {
+        format!("{v:.2e}")
+    } else {
+        let decimals = (2.0 - a.log10().floor()).clamp(0.0, 6.0) as usize;
+        let s = format!("{v:.decimals$}");
+        if s.contains('.') {
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            s
+        }
+    }
+}
+
+/// Draws a polyline given in backend pixels on `root`.
+///
+/// plotters rasterises lines wider than one pixel as polygons whose inner joins spike far out of
+/// the chart on the sharp reversals of a chattering signal; in a bitmap a curve is therefore drawn
+/// as four one-pixel lines offset by one pixel (a 2x2 pen). SVG keeps real 2-pixel strokes, which
+/// the viewer joins correctly.
+fn draw_polyline<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    px: &[(i32, i32)],
+    color: RGBColor,
+    dash: Dash,
+    bitmap: bool,
+) -> DrawResult<DB> {
+    let mut pts: Vec<(i32, i32)> = Vec::with_capacity(px.len());
+    for p in px {
+        if pts.last() != Some(p) {
+            pts.push(*p);
+        }
+    }
+    let (offsets, width): (&[(i32, i32)], u32) = match (bitmap, dash) {
+        (true, Dash::Solid) => (&[(0, 0), (1, 0), (0, 1), (1, 1)], 1),
+        (true, Dash::Dashed) => (&[(0, 0), (0, 1)], 1),
+        (false, Dash::Solid) => (&[(0, 0)], 2),
+        (false, Dash::Dashed) => (&[(0, 0)], 1),
+    };
+    for (dx, dy) in offsets {
+        let shifted: Vec<(i32, i32)> = pts.iter().map(|p| (p.0 + dx, p.1 + dy)).collect();
+        match dash {
+            Dash::Solid => root.draw(&PathElement::new(shifted, color.stroke_width(width)))?,
+            Dash::Dashed => root.draw(&plotters::element::DashedPathElement::new(
+                shifted,
+                8,
+                5,
+                color.stroke_width(width),
+            ))?,
+        }
+    }
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------------------------
+// Building the figures of a run
+// ---------------------------------------------------------------------------------------------
+
+/// Which of the paper's scenarios a summary names (1, 2 or none).
+fn scenario_number(name: &str) -> Option<u32> {
+    let flat: String = name
+        .to_lowercase()
+        .chars()
+        .filter(|c| c.is_ascii_alphanumeric())
+        .collect();
+    if flat.contains("scenario1") {
+        Some(1)
+    } else if flat.contains("scenario2") {
+        Some(2)
+    } else {
+        None
+    }
+}
+
+struct Context<'a> {
+    runs: &'a [Run],
+    scenario: Option<u32>,
+    scenario_label: String,
+    legend: Vec<LegendItem>,
+    markers: Vec<Marker>,
+    footer: Vec<String>,
+    t_range: (f64, f64),
+}
+
+impl Context<'_> {
+    fn color(&self, i: usize) -> RGBColor {
+        controller_color(&self.runs[i].controller, i)
+    }
+
+    /// `("fig16_position_yaw", "Fig. 16")` for offset 0 of Scenario 2.
+    fn name(&self, offset: u32, stem: &str) -> (String, String) {
+        match self.scenario {
+            Some(s) => {
+                let n = if s == 1 { 6 } else { 16 } + offset;
+                (format!("fig{n:02}_{stem}"), format!("Fig. {n}. "))
+            }
+            None => (stem.to_string(), String::new()),
+        }
+    }
+
+    fn header(&self, fig: &str, what: &str, extra: Vec<LegendItem>) -> Header {
+        let mut legend = self.legend.clone();
+        legend.extend(extra);
+        Header {
+            title: format!("{fig}{what} ({})", self.scenario_label),
+            legend,
+            footer: self.footer.clone(),
+        }
+    }
+}
+
+/// A panel spec: (title, y label, measured column, reference column).
+type PanelSpec<'a> = (&'a str, &'a str, &'a str, Option<&'a str>);
+
+/// What the dashed curves of a time figure are.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    /// No dashed curves.
+    Plain,
+    /// Dashed references.
+    Tracking,
+    /// Dashed true disturbances; all-zero estimate columns (no observer) are not drawn.
+    Disturbance,
+}
+
+/// A time figure spec: (offset from the scenario's first figure, stem, title, panels, columns,
+/// kind).
+type FigSpec<'a> = (u32, &'a str, &'a str, Vec<PanelSpec<'a>>, usize, Kind);
+
+/// Curves of one panel: each run's `col` solid; `reference` dashed, once in black when it is the
+/// same in every run, else per run in the run's colour. `skip_zero` drops all-zero columns.
+fn panel_curves(ctx: &Context, col: &str, reference: Option<&str>, skip_zero: bool) -> Vec<Curve> {
+    let mut curves = Vec::new();
+    // The proposed controller is drawn last among the runs so that it stays visible.
+    let mut order: Vec<usize> = (0..ctx.runs.len()).collect();
+    order.sort_by_key(|&i| ctx.runs[i].controller == "pt2fasmc");
+    for &i in &order {
+        let r = &ctx.runs[i];
+        if let Some(y) = r.column(col) {
+            if skip_zero && y.iter().all(|v| *v == 0.0) {
+                continue;
+            }
+            curves.push(Curve {
+                run: Some(i),
+                color: ctx.color(i),
+                dash: Dash::Solid,
+                points: decimate(r.t(), y, MAX_DRAWN_POINTS),
+            });
+        }
+    }
+    // References on top, dashed.
+    if let Some(rc) = reference {
+        if same_in_all(ctx.runs, rc) {
+            if let Some(r) = longest(ctx.runs, rc) {
+                if let Some(y) = r.column(rc) {
+                    curves.push(Curve {
+                        run: None,
+                        color: REF_COLOR,
+                        dash: Dash::Dashed,
+                        points: decimate(r.t(), y, MAX_DRAWN_POINTS),
+                    });
+                }
+            }
+        } else {
+            for &i in &order {
+                let r = &ctx.runs[i];
+                if let Some(y) = r.column(rc) {
+                    curves.push(Curve {
+                        run: None,
+                        color: ctx.color(i),
+                        dash: Dash::Dashed,
+                        points: decimate(r.t(), y, MAX_DRAWN_POINTS),
+                    });
+                }
+            }
+        }
+    }
+    curves
+}
+
+fn time_figure(
+    ctx: &Context,
+    title: Header,
+    specs: &[PanelSpec],
+    cols: usize,
+    skip_zero: bool,
+) -> Option<TimeFigure> {
+    let panels: Vec<Panel> = specs
+        .iter()
+        .map(|(t, y, c, r)| Panel {
+            title: t.to_string(),
+            y_label: y.to_string(),
+            curves: panel_curves(ctx, c, *r, skip_zero),
+        })
+        .collect();
+    // Measured curves only (a figure of references alone is not worth drawing).
+    let any = specs
+        .iter()
+        .any(|(_, _, c, _)| ctx.runs.iter().any(|r| r.column(c).is_some()));
+    if !any {
+        return None;
+    }
+    let rows = specs.len().div_ceil(cols) as u32;
+    let mut header = title;
+    let dashed = panels
+        .iter()
+        .any(|p| p.curves.iter().any(|c| c.dash == Dash::Dashed));
+    let drawn = |i: usize| {
+        panels
+            .iter()
+            .any(|p| p.curves.iter().any(|c| c.run == Some(i)))
+    };
+    header.legend.retain(|l| match l.run {
+        Some(i) => drawn(i),
+        None => dashed,
+    });
+    let per_run: Vec<&str> = specs
+        .iter()
+        .filter_map(|(_, _, _, r)| *r)
+        .filter(|r| !same_in_all(ctx.runs, r))
+        .collect();
+    if !per_run.is_empty() {
+        header.footer.insert(
+            0,
+            format!(
+                "Dashed in a controller's colour: that controller's own {} (they differ between \
+                 runs).",
+                per_run
+                    .iter()
+                    .map(|r| display_name(r))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        );
+    }
+    let footer_lines = header.footer.len() as u32;
+    Some(TimeFigure {
+        header,
+        panels,
+        cols,
+        t_range: ctx.t_range,
+        markers: ctx.markers.clone(),
+        size: (1700, 260 + 340 * rows + 20 * footer_lines),
+    })
+}
+
+/// A column name as printed (`phi_d` -> `φ_d`).
+fn display_name(col: &str) -> String {
+    col.replace("theta", "θ")
+        .replace("phi", "φ")
+        .replace("psi", "ψ")
+        .replace("tau", "τ")
+}
+
+fn event_label(e: &Event) -> String {
+    let mut s = e.kind.replace('_', " ");
+    if !e.target.is_empty() {
+        s.push(' ');
+        s.push_str(&e.target);
+    }
+    if let Some(m) = e.magnitude {
+        s.push_str(&format!(" ({})", number(m)));
+    }
+    s
+}
+
+/// Numbered markers and the footer lines explaining them.
+fn build_markers(runs: &[Run]) -> (Vec<Marker>, Vec<String>) {
+    // (t, colour, label); identical (t, label) from several runs appear once.
+    let mut evs: Vec<(f64, RGBColor, String)> = Vec::new();
+    for (i, r) in runs.iter().enumerate() {
+        for e in &r.events {
+            let diverged = e.kind.to_lowercase().contains("diverg");
+            let (color, label) = if diverged {
+                (
+                    controller_color(&r.controller, i),
+                    format!("{} diverged", r.controller),
+                )
+            } else {
+                (EVENT_COLOR, event_label(e))
+            };
+            if !evs
+                .iter()
+                .any(|(t, _, l)| (t - e.t).abs() < 1e-9 && *l == label)
+            {
+                evs.push((e.t, color, label));
+            }
+        }
+    }
+    evs.sort_by(|a, b| a.0.total_cmp(&b.0));
+    // Events at the same time share one line and number.
+    let mut markers: Vec<Marker> = Vec::new();
+    let mut texts: Vec<String> = Vec::new();
+    for (t, color, label) in evs {
+        match markers.last() {
+            Some(m) if (m.t - t).abs() < 1e-9 && m.color == color => {
+                if let Some(s) = texts.last_mut() {
+                    s.push_str(", ");
+                    s.push_str(&label);
+                }
+            }
+            _ => {
+                markers.push(Marker { t, color });
+                texts.push(format!("{} t={} s: {}", markers.len(), number(t), label));
+            }
+        }
+    }
+    // Wrap the event list into footer lines of about 150 characters.
+    let mut footer: Vec<String> = Vec::new();
+    let mut line = String::new();
+    for s in texts {
+        let piece = if line.is_empty() {
+            format!("Events: {s}")
+        } else {
+            format!(";  {s}")
+        };
+        if !line.is_empty() && line.len() + piece.len() > 150 {
+            footer.push(std::mem::take(&mut line));
+            line = s;
+        } else {
+            line.push_str(&piece);
+        }
+    }
+    if !line.is_empty() {
+        footer.push(line);
+    }
+    (markers, footer)
+}
+
+/// Draws every figure of the run in `run_dir` into `run_dir/plots/` (PNG and SVG) and returns
+/// the paths written.
+pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
+    register_fonts()?;
+    let runs = read_runs(run_dir)?;
+    let summary_path = run_dir.join("summary.json");
+    let summary = if summary_path.is_file() {
+        Some(read_summary(&summary_path)?)
+    } else {
+        log::info!(
+            "{}: absent, the ISE/IAE/ITAE chart is not drawn",
+            summary_path.display()
+        );
+        None
+    };
+    let out_dir = run_dir.join(PLOT_DIR);
+    std::fs::create_dir_all(&out_dir).map_err(io_err(&out_dir))?;
+
+    let scenario_name = summary.as_ref().map(|s| s.scenario.clone());
+    let scenario = scenario_name.as_deref().and_then(scenario_number);
+    let scenario_label = match (scenario, &scenario_name) {
+        (Some(n), _) => format!("Scenario {n}"),
+        (None, Some(s)) => s.clone(),
+        (None, None) => run_dir
+            .file_name()
+            .and_then(|n| n.to_str())
+            .unwrap_or("run")
+            .to_string(),
+    };
+    let diverged = |name: &str| {
+        summary
+            .as_ref()
+            .and_then(|s| s.controllers.get(name))
+            .is_some_and(|c| c.diverged)
+    };
+    let legend: Vec<LegendItem> = runs
+        .iter()
+        .enumerate()
+        .map(|(i, r)| LegendItem {
+            label: if diverged(&r.controller) {
+                format!("{} (diverged)", r.controller)
+            } else {
+                r.controller.clone()
+            },
+            color: controller_color(&r.controller, i),
+            dash: Dash::Solid,
+            run: Some(i),
+        })
+        .collect();
+    let t0 = runs
+        .iter()
+        .filter_map(|r| r.t().first())
+        .fold(f64::INFINITY, |a, b| a.min(*b));
+    let t1 = runs
+        .iter()
+        .filter_map(|r| r.t().last())
+        .fold(f64::NEG_INFINITY, |a, b| a.max(*b));
+    let t_range = if t1 > t0 { (t0, t1) } else { (t0, t0 + 1.0) };
+    let (markers, footer) = build_markers(&runs);
+    let ctx = Context {
+        runs: &runs,
+        scenario,
+        scenario_label,
+        legend,
+        markers,
+        footer,
+        t_range,
+    };
+    let reference = || {
+        vec![LegendItem {
+            label: "reference".into(),
+            color: REF_COLOR,
+            dash: Dash::Dashed,
+            run: None,
+        }]
+    };
+    let truth = || {
+        vec![LegendItem {
+            label: "true disturbance (103)".into(),
+            color: REF_COLOR,
+            dash: Dash::Dashed,
+            run: None,
+        }]
+    };
+    let mut written = Vec::new();
+    let mut emit = |fig: Option<TimeFigure>, stem: String| -> Result<(), PlotError> {
+        match fig {
+            Some(f) => {
+                written.extend(save(&f, &out_dir, &stem)?);
+                Ok(())
+            }
+            None => {
+                log::info!("{stem}: no data in any run, not drawn");
+                Ok(())
+            }
+        }
+    };
+
+    let specs: [FigSpec; 9] = [
+        (
+            0,
+            "position_yaw",
+            "Positions (x, y, z) and yaw ψ",
+            vec![
+                ("x", "x (m)", "x", Some("x_d")),
+                ("y", "y (m)", "y", Some("y_d")),
+                ("z", "z (m)", "z", Some("z_d")),
+                ("yaw ψ", "ψ (rad)", "psi", Some("psi_d")),
+            ],
+            2,
+            Kind::Tracking,
+        ),
+        (
+            1,
+            "attitude_arm",
+            "Roll φ, pitch θ and arm joints q1, q2",
+            vec![
+                ("roll φ", "φ (rad)", "phi", Some("phi_d")),
+                ("pitch θ", "θ (rad)", "theta", Some("theta_d")),
+                ("joint q1", "q1 (rad)", "q1", Some("q1_d")),
+                ("joint q2", "q2 (rad)", "q2", Some("q2_d")),
+            ],
+            2,
+            Kind::Tracking,
+        ),
+        (
+            2,
+            "rotor_forces",
+            "The six rotor forces",
+            vec![
+                ("rotor 1", "F1 (N)", "f1", None),
+                ("rotor 2", "F2 (N)", "f2", None),
+                ("rotor 3", "F3 (N)", "f3", None),
+                ("rotor 4", "F4 (N)", "f4", None),
+                ("rotor 5", "F5 (N)", "f5", None),
+                ("rotor 6", "F6 (N)", "f6", None),
+            ],
+            2,
+            Kind::Plain,
+        ),
+        (
+            3,
+            "control_inputs",
+            "Control inputs U1..U4",
+            vec![
+                ("U1 (roll torque)", "U1 (N·m)", "u1", None),
+                ("U2 (pitch torque)", "U2 (N·m)", "u2", None),
+                ("U3 (yaw torque)", "U3 (N·m)", "u3", None),
+                ("U4 (thrust)", "U4 (N)", "u4", None),
+            ],
+            2,
+            Kind::Plain,
+        ),
+        (
+            4,
+            "arm_torques",
+            "Torque inputs of the manipulator",
+            vec![
+                ("τ1 (joint 1)", "τ1 (N·m)", "tau1", None),
+                ("τ2 (joint 2)", "τ2 (N·m)", "tau2", None),
+            ],
+            1,
+            Kind::Plain,
+        ),
+        (
+            5,
+            "disturbances_1_4",
+            "Disturbance estimates of α1..α4 against the true disturbances",
+            vec![
+                ("α1 (roll channel)", "α1 (rad/s²)", "dhat_1", Some("d_1")),
+                ("α2 (pitch channel)", "α2 (rad/s²)", "dhat_2", Some("d_2")),
+                ("α3 (yaw channel)", "α3 (rad/s²)", "dhat_3", Some("d_3")),
+                ("α4 (z channel)", "α4 (m/s²)", "dhat_4", Some("d_4")),
+            ],
+            2,
+            Kind::Disturbance,
+        ),
+        (
+            6,
+            "disturbances_5_7",
+            "Disturbance estimates of α5, α6, α71, α72 against the true disturbances",
+            vec![
+                ("α5 (x channel)", "α5 (m/s²)", "dhat_5", Some("d_5")),
+                ("α6 (y channel)", "α6 (m/s²)", "dhat_6", Some("d_6")),
+                ("α71 (joint 1)", "α71 (rad/s²)", "dhat_71", Some("d_71")),
+                ("α72 (joint 2)", "α72 (rad/s²)", "dhat_72", Some("d_72")),
+            ],
+            2,
+            Kind::Disturbance,
+        ),
+        (
+            8,
+            "sliding_position_yaw",
+            "Sliding surfaces along x, y, z and yaw ψ",
+            vec![
+                ("s_x", "s_x (m/s)", "s_x", None),
+                ("s_y", "s_y (m/s)", "s_y", None),
+                ("s_z", "s_z (m/s)", "s_z", None),
+                ("s_ψ", "s_ψ (rad/s)", "s_psi", None),
+            ],
+            2,
+            Kind::Plain,
+        ),
+        (
+            9,
+            "sliding_attitude_arm",
+            "Sliding surfaces along φ, θ, q1 and q2",
+            vec![
+                ("s_φ", "s_φ (rad/s)", "s_phi", None),
+                ("s_θ", "s_θ (rad/s)", "s_theta", None),
+                ("s_q1", "s_q1 (rad/s)", "s_q1", None),
+                ("s_q2", "s_q2 (rad/s)", "s_q2", None),
+            ],
+            2,
+            Kind::Plain,
+        ),
+    ];
+    for (offset, stem, what, panels, cols, kind) in specs {
+        let (stem, fig) = ctx.name(offset, stem);
+        let extra = match kind {
+            Kind::Disturbance => truth(),
+            Kind::Tracking => reference(),
+            Kind::Plain => Vec::new(),
+        };
+        let header = ctx.header(&fig, what, extra);
+        let skip_zero = kind == Kind::Disturbance;
+        emit(time_figure(&ctx, header, &panels, cols, skip_zero), stem)?;
+    }
+
+    // Fig. 13 / 23: the 3D path.
+    let (stem, fig) = ctx.name(7, "path_3d");
+    let mut curves3 = Vec::new();
+    let xyz = |r: &Run, c: [&str; 3]| -> Option<Vec<(f64, f64, f64)>> {
+        let (x, y, z) = (r.column(c[0])?, r.column(c[1])?, r.column(c[2])?);
+        let n = x.len().min(y.len()).min(z.len());
+        let stride = n.div_ceil(MAX_DRAWN_POINTS).max(1);
+        let mut v: Vec<_> = (0..n).step_by(stride).map(|i| (x[i], y[i], z[i])).collect();
+        if n > 0 && (n - 1) % stride != 0 {
+            v.push((x[n - 1], y[n - 1], z[n - 1]));
+        }
+        Some(v)
+    };
+    let run_diverged = |r: &Run| {
+        diverged(&r.controller)
+            || r.events
+                .iter()
+                .any(|e| e.kind.to_lowercase().contains("diverg"))
+    };
+    let mut order: Vec<usize> = (0..runs.len()).collect();
+    order.sort_by_key(|&i| runs[i].controller == "pt2fasmc");
+    for &i in &order {
+        let r = &runs[i];
+        if let Some(p) = xyz(r, ["x", "y", "z"]) {
+            curves3.push(Curve3 {
+                color: ctx.color(i),
+                dash: Dash::Solid,
+                points: p,
+                diverged: run_diverged(r),
+            });
+        }
+    }
+    let refs = ["x_d", "y_d", "z_d"];
+    if refs.iter().all(|c| same_in_all(&runs, c)) {
+        if let Some(p) = longest(&runs, "x_d").and_then(|r| xyz(r, refs)) {
+            curves3.push(Curve3 {
+                color: REF_COLOR,
+                dash: Dash::Dashed,
+                points: p,
+                diverged: false,
+            });
+        }
+    } else {
+        for &i in &order {
+            let r = &runs[i];
+            if let Some(p) = xyz(r, refs) {
+                curves3.push(Curve3 {
+                    color: ctx.color(i),
+                    dash: Dash::Dashed,
+                    points: p,
+                    diverged: run_diverged(r),
+                });
+            }
+        }
+    }
+    let has_ref = curves3.iter().any(|c| c.dash == Dash::Dashed);
+    let mut header = ctx.header(
+        &fig,
+        "3D position tracking",
+        if has_ref { reference() } else { Vec::new() },
+    );
+    header.footer = vec!["Dots mark the start of each path; z is vertical.".into()];
+    if curves3.iter().any(|c| c.diverged) && curves3.iter().any(|c| !c.diverged) {
+        header.footer.push(
+            "The axes fit the runs that did not diverge; a diverged path is cut at them.".into(),
+        );
+    }
+    written.extend(save(
+        &PathFigure {
+            header,
+            curves: curves3,
+        },
+        &out_dir,
+        &stem,
+    )?);
+
+    // Fig. 26: ISE / IAE / ITAE bars from summary.json.
+    if let Some(s) = &summary {
+        let mut series = Vec::new();
+        let mut legend = Vec::new();
+        let mut names: Vec<&String> = s.controllers.keys().collect();
+        names.sort_by(|a, b| controller_rank(a).cmp(&controller_rank(b)).then(a.cmp(b)));
+        for (i, name) in names.iter().enumerate() {
+            let c = &s.controllers[*name];
+            let mut values = [[None; 3]; 3];
+            for (k, m) in [&c.ise, &c.iae, &c.itae].iter().enumerate() {
+                for (a, axis) in ["x", "y", "z"].iter().enumerate() {
+                    values[k][a] = m.get(*axis).copied().flatten();
+                }
+            }
+            let color = runs
+                .iter()
+                .position(|r| &r.controller == *name)
+                .map_or_else(|| controller_color(name, i), |j| ctx.color(j));
+            legend.push(LegendItem {
+                label: if c.diverged {
+                    format!("{name} (diverged)")
+                } else {
+                    name.to_string()
+                },
+                color,
+                dash: Dash::Solid,
+                run: None,
+            });
+            series.push(BarSeries {
+                color,
+                diverged: c.diverged,
+                values,
+            });
+        }
+        let mut footer = Vec::new();
+        if s.controllers.values().any(|c| c.diverged) {
+            footer.push(
+                "* diverged: the run was stopped, its integrals cover only the time until then."
+                    .to_string(),
+            );
+        }
+        if scenario == Some(2) {
+            let mut values = [[None; 3]; 3];
+            for (k, row) in PAPER_TABLE6.iter().enumerate() {
+                for (a, v) in row.iter().enumerate() {
+                    values[k][a] = Some(*v);
+                }
+            }
+            series.push(BarSeries {
+                color: PAPER_COLOR,
+                diverged: false,
+                values,
+            });
+            legend.push(LegendItem {
+                label: "paper, Table 6 (proposed method)".into(),
+                color: PAPER_COLOR,
+                dash: Dash::Solid,
+                run: None,
+            });
+            footer.push(
+                "The paper's values depend on its initial state and sampling, which it does not \
+                 state; ours are over the run of summary.json."
+                    .into(),
+            );
+        }
+        let title = format!(
+            "Fig. 26. ISE, IAE and ITAE of the position errors ({})",
+            ctx.scenario_label
+        );
+        let fig = BarFigure {
+            header: Header {
+                title,
+                legend,
+                footer,
+            },
+            series,
+        };
+        written.extend(save(&fig, &out_dir, "fig26_criteria")?);
+        if let Some(fig) = bars::chattering_figure(s, &ctx) {
+            written.extend(save(&fig, &out_dir, "chattering")?);
+        }
+    }
+    Ok(written)
+}
