@@ -33,7 +33,7 @@ fn main() {
         panic!("data/trajectory.bin: {e} (see data/README.md to regenerate it)")
     });
     let cfg = ControllerConfig::default();
-    let mut ctrls: Vec<Controller> = Variant::ALL
+    let mut ctrls: Vec<Controller> = Variant::ORIGINAL
         .iter()
         .map(|v| {
             Controller::new(*v, &cfg)

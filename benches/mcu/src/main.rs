@@ -266,7 +266,7 @@ impl core::fmt::Write for Extra {
 /// Prints the host-equality result per variant; true when every variant passes.
 fn equality(eq: &[Equality; trajectory::VARIANTS]) -> bool {
     let mut ok = true;
-    for (v, e) in Variant::ALL.iter().zip(eq.iter()) {
+    for (v, e) in Variant::ORIGINAL.iter().zip(eq.iter()) {
         let pass = e.failed == 0 && e.compared > 0;
         ok &= pass;
         out::print(format_args!(
@@ -317,7 +317,7 @@ fn memory() {
 /// Peak stack of one `Controller::step` of each variant (stack painting), on step 1 of the
 /// trajectory after step 0 warmed the controller up.
 fn stack_peaks(traj: &Trajectory) {
-    for v in Variant::ALL {
+    for v in Variant::ORIGINAL {
         let Some(mut c) = workload::controller(v) else {
             continue;
         };

@@ -6,7 +6,7 @@
 //! | table | magic | header (after the magic) | record |
 //! |---|---|---|---|
 //! | inputs (`data/trajectory.bin`, written by `mmuav-sim export-trajectory`) | `MMUAVTI1` | steps u32, 0 u32 | dt, [`Measurement`] (16 words), [`Reference`] (18 words): [`INPUT_WORDS`] f32 |
-//! | host commands (`$OUT_DIR/host_commands.bin`, written by `build.rs`) | `MMUAVTC1` | steps u32, variants u32 | per variant in `Variant::ALL` order: [`COMMAND_WORDS`] f32 |
+//! | host commands (`$OUT_DIR/host_commands.bin`, written by `build.rs`) | `MMUAVTC1` | steps u32, variants u32 | per variant in `Variant::ORIGINAL` order: [`COMMAND_WORDS`] f32 |
 //!
 //! `build.rs` computes the host commands at build time: it replays the inputs through a fresh
 //! `Controller` of every variant (default configuration), compiled for the host from the same

@@ -217,6 +217,10 @@ fn variant_items(v: Variant) -> (Item, Item) {
         Variant::AdaptiveT2 => (Item::AdaptiveT2Step, Item::AdaptiveT2StepWorst),
         Variant::Pt2fasmc => (Item::Pt2fasmcStep, Item::Pt2fasmcStepWorst),
         Variant::Pt2fasmcType1 => (Item::Pt2fasmcType1Step, Item::Pt2fasmcType1StepWorst),
+        // Not measured on the MCU (only `Variant::ORIGINAL` is replayed): the item of the
+        // variant with the same code path.
+        Variant::CsmcPaper | Variant::CsmcDob => (Item::CsmcStep, Item::CsmcStepWorst),
+        Variant::Pt2fasmcUsd => (Item::Pt2fasmcStep, Item::Pt2fasmcStepWorst),
     }
 }
 
@@ -236,7 +240,7 @@ pub fn replay<P: Probe>(
         first_failed_step: u32::MAX,
         ..Equality::default()
     }; VARIANTS];
-    for (vi, v) in Variant::ALL.iter().copied().enumerate() {
+    for (vi, v) in Variant::ORIGINAL.iter().copied().enumerate() {
         let (item, _) = variant_items(v);
         let Some(e) = eq.get_mut(vi) else { break };
         let Some(mut c) = controller(v) else {
@@ -370,7 +374,7 @@ fn stressed(rng: &mut Rng, m: &Measurement, r: &Reference) -> (Measurement, Refe
 /// Full steps of each variant on stressed inputs (see [`stressed`]), along the trajectory's
 /// references.
 pub fn worst_steps<P: Probe>(p: &mut P, traj: &Trajectory) {
-    for v in Variant::ALL {
+    for v in Variant::ORIGINAL {
         let (_, item) = variant_items(v);
         if !p.wants(item) {
             continue;

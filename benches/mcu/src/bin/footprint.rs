@@ -22,7 +22,7 @@ fn panic(_info: &core::panic::PanicInfo) -> ! {
 #[entry]
 fn main() -> ! {
     let cfg = black_box(ControllerConfig::default());
-    let mut ctrls = Variant::ALL.map(|v| Controller::new(v, &cfg).ok());
+    let mut ctrls = Variant::ORIGINAL.map(|v| Controller::new(v, &cfg).ok());
     loop {
         let dt = black_box(0.001f32);
         let m = black_box(Measurement::default());
