@@ -96,7 +96,11 @@ fn csmc_with_theorem1_gains_flies_and_csmc_paper_diverges() {
 fn adaptive_t2_no_longer_winds_up() {
     let (s, _, _) = scenario2();
     let a = c(s, "adaptive-t2");
-    assert!(!a.diverged && a.steps == STEPS, "{}", line(s, "adaptive-t2"));
+    assert!(
+        !a.diverged && a.steps == STEPS,
+        "{}",
+        line(s, "adaptive-t2")
+    );
     assert!(
         a.status_fraction.tilt_limited < 0.05,
         "{}",
@@ -188,7 +192,10 @@ fn summary_json_has_the_documented_keys() {
         for k in ["increment_energy", "total_variation"] {
             for g in ["u1_u3", "tau", "rotors"] {
                 let x = c["chattering"][k][g].as_f64();
-                assert!(x.is_some_and(|x| x > 0.0), "{v}: chattering.{k}.{g} = {x:?}");
+                assert!(
+                    x.is_some_and(|x| x > 0.0),
+                    "{v}: chattering.{k}.{g} = {x:?}"
+                );
             }
         }
         for k in ["tilt_limited", "allocation_saturated", "gain_guarded"] {

@@ -249,7 +249,7 @@ impl AdaptiveModel {
         s_delta: f32,
         gu: f32,
     ) {
-        if !est.ok || !(s_delta.is_finite() && gu.is_finite()) {
+        if !(est.ok && s_delta.is_finite() && gu.is_finite()) {
             return;
         }
         if s_delta == 0.0 && g.leak == 0.0 {

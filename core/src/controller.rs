@@ -21,12 +21,9 @@
 //! Steps 2-5 are one function per channel law (`altitude_law`, `horizontal_law`,
 //! `attitude_law`, `arm_law`) and one for the estimator updates, in `controller/laws.rs`.
 //!
-//! | variant | `F`, `g` in the law | observer | lower MF |
-//! |---|---|---|---|
-//! | [`Variant::Csmc`] (37) | nominal `f_m`, `g_m` | no | - |
-//! | [`Variant::AdaptiveT2`] (70) | fuzzy `F_hat_m`, `g_hat_m` | no | 0.8 |
-//! | [`Variant::Pt2fasmc`] (94) | fuzzy | yes, on the fuzzy model | 0.8 |
-//! | [`Variant::Pt2fasmcType1`] | fuzzy | yes | 1 (type-1) |
+//! The variants and what each uses are in [`Variant`]'s table. The adaptive laws of a channel are
+//! gated (ours, `docs/paper-mapping.md`): not before its `s` first entered the boundary layer,
+//! not while its command is cut (allocation saturated, tilt-limited), with leakage.
 //!
 //! The step is deterministic, allocation-free, and its state has a size fixed at compile time
 //! ([`Controller::STATE_BYTES`]).
@@ -438,11 +435,13 @@ mod tests {
             let mut cfg = ControllerConfig::default();
             cfg.set_param("ADA_REACH", reach).unwrap();
             let mut c = Controller::new(Variant::AdaptiveT2, &cfg).unwrap();
-            let before = *c.adaptive_model();
+            // the learnt parameters (the model also caches its last outputs)
+            let before = c.adaptive_model().parameter_extremes();
             for _ in 0..10 {
                 c.step(0.001, &mm, &hover_reference());
             }
-            assert_eq!(c.adaptive_model() != &before, moves, "ADA_REACH = {reach}");
+            let after = c.adaptive_model().parameter_extremes();
+            assert_eq!(after != before, moves, "ADA_REACH = {reach}: {after:?}");
         }
     }
 
@@ -457,7 +456,7 @@ mod tests {
             let mut c = Controller::new(Variant::AdaptiveT2, &cfg).unwrap();
             // reach every surface at hover
             c.step(0.001, &hover_measurement(), &hover_reference());
-            let before = *c.adaptive_model();
+            let before = c.adaptive_model().parameter_extremes();
             let far = Reference {
                 position: [0.0, 0.0, 100.0],
                 velocity: [0.0, 0.0, 50.0],
@@ -469,11 +468,8 @@ mod tests {
                 "{}",
                 cmd.status
             );
-            assert_eq!(
-                c.adaptive_model() != &before,
-                moves,
-                "ADA_ANTIWINDUP = {aw}"
-            );
+            let after = c.adaptive_model().parameter_extremes();
+            assert_eq!(after != before, moves, "ADA_ANTIWINDUP = {aw}: {after:?}");
         }
     }
 

@@ -29,7 +29,9 @@
 //! - [`trig`]: `sin`/`cos` in `f32` arithmetic with a tested ulp bound (libm's f32 routines
 //!   compute in f64, which a Cortex-M4F does in software).
 //! - [`controller`]: [`controller::Controller`], one `step(dt, &Measurement, &Reference) ->
-//!   Command` for the variants CSMC, adaptive type-2 (70), PT2FASMC (94) and its type-1 ablation.
+//!   Command` for every [`variant::Variant`]: CSMC (37) with Theorem-1 or Table 4 gains, CSMC plus
+//!   the observer, adaptive type-2 (70), PT2FASMC (94) and its type-1 and uncertain-std ablations.
+//! - [`variant`]: the variants by name.
 //!
 //! ```
 //! use mmuav_core::controller::{Controller, ControllerConfig, Variant};

@@ -441,8 +441,8 @@ impl Controller {
             );
         }
         // reaching-phase rule: remember which surfaces have been reached
-        for i in 0..6 {
-            self.reached[i] |= libm::fabsf(laws[i].s.s) <= g.boundary[i];
+        for ((r, law), phi) in self.reached.iter_mut().zip(laws).zip(g.boundary) {
+            *r |= libm::fabsf(law.s.s) <= phi;
         }
         for i in 0..2 {
             self.reached[6 + i] |= libm::fabsf(arm.s[i].s) <= g.boundary_arm[i];

@@ -180,7 +180,7 @@ impl Figure for ChatteringFigure {
             let positive: Vec<f64> = self
                 .series
                 .iter()
-                .flat_map(|s| values(s))
+                .flat_map(&values)
                 .filter(|v| v.is_finite() && *v > 0.0)
                 .map(|v| v.min(AXIS_LIMIT))
                 .collect();

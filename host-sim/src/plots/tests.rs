@@ -400,10 +400,12 @@ fn draws_a_real_short_compare_run() {
     )
     .unwrap();
     let files = draw_all(&dir).unwrap();
-    assert_eq!(files.len(), 22, "{files:?}");
+    // 11 figures of the paper and the chattering chart, PNG and SVG each
+    assert_eq!(files.len(), 24, "{files:?}");
     assert!(files
         .iter()
         .any(|f| f.ends_with("plots/fig16_position_yaw.png")));
+    assert!(files.iter().any(|f| f.ends_with("plots/chattering.png")));
     assert_images(&files);
     let _ = std::fs::remove_dir_all(&dir);
 }
