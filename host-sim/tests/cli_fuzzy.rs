@@ -1,6 +1,6 @@
 //! The `type-reduce` and `fis eval` subcommands, driven as a user would: JSON lines on stdin.
 
-use mmuav_core::fuzzy::{Fis2x3, RuleBase, TypeReducer};
+use mmuav_core::fuzzy::{Fis2x3, RuleBase, SortOrder, TypeReducer};
 use serde_json::Value;
 use std::io::Write;
 use std::process::{Command, Stdio};
@@ -181,6 +181,12 @@ fn fis_eval_matches_the_library_rule_base() {
     std::fs::write(&path, sys.to_string()).unwrap();
     let rules = RuleBase::uniform([(-1.0, 1.0), (-3.0, 3.0)], 0.8).unwrap();
     let mut fis = Fis2x3::new(rules, theta, TypeReducer::EnhancedKarnikMendel).unwrap();
+    // `fis eval` runs the method the file names (EKM) on the grid firing; the core's `Fis`
+    // takes its proportional fast path on this rule base (lower = 0.8 upper). So the CLI is
+    // held bit for bit to the core's firing reduced by EKM, and to `Fis::eval` within the fast
+    // path's stated bound `(6N + 3) 2^-24 max|theta|` (core/src/fuzzy/mod.rs).
+    let mut order = SortOrder::<9>::new();
+    let fast_bound = (6.0 * 9.0 + 3.0) * 3.0 / 16_777_216.0;
     let points: Vec<[f32; 2]> = (0..40)
         .map(|i| [i as f32 * 0.07 - 1.4, 2.5 - i as f32 * 0.13])
         .collect();
@@ -193,9 +199,21 @@ fn fis_eval_matches_the_library_rule_base() {
     assert!(!ok);
     assert_eq!(lines.len(), points.len() + 2);
     for (l, p) in lines.iter().zip(&points) {
-        let r = fis.eval(p).unwrap();
+        let firing = rules.firing_scaled(p).unwrap();
+        let r = TypeReducer::EnhancedKarnikMendel
+            .reduce(&theta, &firing, &mut order)
+            .unwrap();
         assert_eq!(f(l, "y") as f32, r.y);
         assert_eq!(f(l, "y_l") as f32, r.y_l);
+        assert_eq!(f(l, "y_r") as f32, r.y_r);
+        let fast = fis.eval(p).unwrap();
+        for (cli, core) in [("y_l", fast.y_l), ("y_r", fast.y_r), ("y", fast.y)] {
+            let d = (f(l, cli) - core as f64).abs();
+            assert!(
+                d <= fast_bound,
+                "{cli} at {p:?}: CLI vs Fis::eval differ by {d:e}"
+            );
+        }
         let w: Vec<f32> = l["w"]
             .as_array()
             .unwrap()
