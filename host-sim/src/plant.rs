@@ -58,6 +58,24 @@ pub struct PlantParams {
     pub rotor_force_min: f64,
     /// Highest force one rotor can produce, N.
     pub rotor_force_max: f64,
+    /// **Ours**: yaw damping of rotor drag `k_psi`, N m s/rad: a yaw torque `-k_psi psi_dot`
+    /// (see [`yaw_damping_torque`]). 0 (off, the paper's model) unless a scenario sets it.
+    #[serde(default)]
+    pub yaw_damping: f64,
+}
+
+/// The yaw torque of rotor drag, `-k_psi psi_dot`, N m (ours; not in the paper's model (1)).
+///
+/// A yawing vehicle moves each rotor sideways at `l psi_dot`; a thrusting rotor moving in its
+/// plane feels a drag force roughly proportional to its thrust and that speed, `mu F_i v`
+/// (rotor drag, blade flapping and induced drag: Faessler et al., "Differential flatness of
+/// quadrotor dynamics subject to rotor drag", RA-L 2018; Mueller and D'Andrea's relaxed hover
+/// uses the same linear yaw damping). Summed over the rotors at arm `l`:
+/// `-mu T l^2 psi_dot = -k_psi psi_dot`. With `mu` of a few hundredths of a second per metre
+/// and our hover thrust and arm, `k_psi` is about 0.1-0.2 N m s/rad. Without it a vehicle
+/// given any yaw torque spins up without bound, which no real multirotor does.
+pub fn yaw_damping_torque(p: &PlantParams, psi_dot: f64) -> f64 {
+    -p.yaw_damping * psi_dot
 }
 
 impl Default for PlantParams {
@@ -80,6 +98,7 @@ impl Default for PlantParams {
             friction: 0.02,
             rotor_force_min: 0.0,
             rotor_force_max: 20.0,
+            yaw_damping: 0.0,
         }
     }
 }
@@ -102,6 +121,7 @@ pub const PARAMETER_NAMES: &[&str] = &[
     "friction",
     "rotor_force_min",
     "rotor_force_max",
+    "yaw_damping",
 ];
 
 impl PlantParams {
@@ -124,6 +144,7 @@ impl PlantParams {
             "friction" => self.friction,
             "rotor_force_min" => self.rotor_force_min,
             "rotor_force_max" => self.rotor_force_max,
+            "yaw_damping" => self.yaw_damping,
             _ => return None,
         })
     }
@@ -147,6 +168,7 @@ impl PlantParams {
             "friction" => &mut self.friction,
             "rotor_force_min" => &mut self.rotor_force_min,
             "rotor_force_max" => &mut self.rotor_force_max,
+            "yaw_damping" => &mut self.yaw_damping,
             _ => return false,
         };
         *slot = v;
@@ -161,7 +183,7 @@ impl PlantParams {
                 return Err(format!("{n}: must be finite (got {v})"));
             }
             let ok = match n {
-                "friction" | "rotor_force_min" | "g" => v >= 0.0,
+                "friction" | "rotor_force_min" | "g" | "yaw_damping" => v >= 0.0,
                 _ => v > 0.0,
             };
             if !ok {
@@ -417,7 +439,8 @@ pub fn derivative(
     let theta_dd = (izz - ixx) / iyy * phid * psid + g * (p.m1 + p.m2) * cz * theta.sin() / iyy
         - (u.u[1] - tau_r) / iyy
         + d[1];
-    let psi_dd = (ixx - iyy) / izz * phid * thetad - u.u[2] / izz + d[2];
+    let psi_dd =
+        (ixx - iyy) / izz * phid * thetad - u.u[2] / izz + yaw_damping_torque(p, psid) / izz + d[2];
     let (sphi, cphi) = phi.sin_cos();
     let (sth, cth) = theta.sin_cos();
     let (spsi, cpsi) = psi.sin_cos();
@@ -658,6 +681,50 @@ mod tests {
         };
         let d1 = derivative(&p, &sw, &PlantState::default(), &u1, &[0.0; 8]);
         assert!(d1.attitude_rate[0] < 0.0);
+    }
+
+    /// The rotor-drag damping brakes a spinning vehicle at `k_psi / I_zz` (exponential decay)
+    /// and is absent by default.
+    #[test]
+    fn yaw_damping_brakes_a_spin_at_its_rate() {
+        let mut p = PlantParams::default();
+        let sw = ModelSwitches {
+            gravity: false,
+            ..Default::default()
+        };
+        let s0 = PlantState {
+            attitude_rate: [0.0, 0.0, 5.0],
+            joint: [-std::f64::consts::FRAC_PI_2, 0.0],
+            ..Default::default()
+        };
+        let spin = |p: &PlantParams| {
+            let mut s = s0;
+            for k in 0..1000 {
+                s = rk4_step(
+                    p,
+                    &sw,
+                    &s,
+                    &PlantInput::default(),
+                    k as f64 * 1e-3,
+                    1e-3,
+                    &no_dist,
+                );
+            }
+            s.attitude_rate[2]
+        };
+        assert!((spin(&p) - 5.0).abs() < 1e-9, "no damping by default");
+        p.yaw_damping = 0.15;
+        let izz = vehicle_inertia(&p, &s0.joint)[2];
+        let want = 5.0 * (-0.15 / izz * 1.0).exp();
+        let got = spin(&p);
+        assert!((got - want).abs() < 1e-6 * 5.0, "{got} vs {want}");
+        assert!(PlantParams {
+            yaw_damping: -0.1,
+            ..PlantParams::default()
+        }
+        .validate()
+        .unwrap_err()
+        .contains("yaw_damping"));
     }
 
     #[test]
