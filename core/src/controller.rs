@@ -33,10 +33,14 @@ use crate::allocation::RotorAllocator;
 use crate::math::clamp;
 use crate::model::gravity;
 use crate::observer::DisturbanceObserver;
+use crate::rotor_monitor::RotorMonitor;
 use crate::signals::{Command, Diagnostics, Measurement, Reference, Status};
 use crate::virtual_control::CommandFilter;
 
+mod fault_tolerance;
 mod laws;
+
+pub use fault_tolerance::{FEASIBLE_AFTER_S, INFEASIBLE_AFTER_S};
 
 pub use crate::params::{ConfigError, ControllerConfig, ParamError};
 pub use crate::variant::{UnknownVariant, Variant};
@@ -58,6 +62,7 @@ pub struct Controller {
     /// Per channel (six, then the two joints): `s` has entered its boundary layer at least once
     /// (the reaching-phase rule, [`crate::params::Gains::reach_first`]).
     reached: [bool; 8],
+    ft: fault_tolerance::FaultTolerance,
 }
 
 fn neutral_channel() -> ChannelEstimate {
@@ -93,6 +98,7 @@ impl Controller {
             last_good: Measurement::default(),
             prev_status: Status::OK,
             reached: [false; 8],
+            ft: fault_tolerance::FaultTolerance::new(RotorMonitor::new(p, &cfg.fdi)),
         })
     }
 
@@ -145,10 +151,12 @@ impl Controller {
         self.last_thrust = p.total_mass() * p.g;
         self.last_good = Measurement::default();
         self.prev_status = Status::OK;
+        self.ft.reset();
     }
 
     /// Sets one parameter by name (see [`crate::params::PARAMS`]). A physical parameter
-    /// rebuilds the allocator (effectiveness kept); `FIS_LOWER` or `FIS_LOWER_STD` rebuilds the fuzzy systems
+    /// rebuilds the allocator (effectiveness kept) and the rotor monitor, an `FDI_*` one the
+    /// monitor (its residuals restart); `FIS_LOWER` or `FIS_LOWER_STD` rebuilds the fuzzy systems
     /// (what they learnt is lost, logged).
     pub fn set_param(&mut self, name: &str, value: f32) -> Result<(), ParamError> {
         self.cfg.set_param(name, value)?;
@@ -156,6 +164,10 @@ impl Controller {
             let e = self.alloc.effectiveness();
             self.alloc = RotorAllocator::new(&self.cfg.physical);
             self.alloc.set_effectiveness(e);
+        }
+        if name.starts_with("PHY_") || name.starts_with("FDI_") {
+            self.ft
+                .rebuild(RotorMonitor::new(&self.cfg.physical, &self.cfg.fdi));
         }
         if name == "FIS_LOWER" || name == "FIS_LOWER_STD" {
             if let Ok(f) = Self::fuzzy_model(self.variant, &self.cfg) {

@@ -28,6 +28,8 @@
 //!   rotors.
 //! - [`trig`]: `sin`/`cos` in `f32` arithmetic with a tested ulp bound (libm's f32 routines
 //!   compute in f64, which a Cortex-M4F does in software).
+//! - [`rotor_monitor`]: detection and isolation of a failed or badly degraded rotor from the
+//!   residual of achieved against commanded accelerations (ours).
 //! - [`controller`]: [`controller::Controller`], one `step(dt, &Measurement, &Reference) ->
 //!   Command` for every [`variant::Variant`]: CSMC (37) with Theorem-1 or Table 4 gains, CSMC plus
 //!   the observer, adaptive type-2 (70), PT2FASMC (94) and its type-1 and uncertain-std ablations.
@@ -60,6 +62,7 @@ mod math;
 pub mod model;
 pub mod observer;
 pub mod params;
+pub mod rotor_monitor;
 pub mod signals;
 pub mod sliding;
 pub mod trig;

@@ -269,6 +269,8 @@ pub struct ControllerConfig {
     /// Type-reduction method of every fuzzy system (all give the same result; the default
     /// `Exact` has a fixed operation count).
     pub reducer: TypeReducer,
+    /// **Ours**: the rotor monitor (detection and isolation of a failed rotor), `FDI_*`.
+    pub fdi: crate::rotor_monitor::RotorMonitorConfig,
 }
 
 /// One entry of the parameter table.
@@ -478,6 +480,12 @@ param_table! {
     "ADA_LEAK", 0.0, 10.0, "adaptation leakage (sigma-mod), 1/s (ours)", |c| c.gains.leak;
     "ADA_ANTIWINDUP", 0.0, 1.0, "no adaptation while saturated: 1 on (ours)", |c| c.gains.anti_windup;
     "ADA_REACH", 0.0, 1.0, "adapt after first entering layer: 1 on (ours)", |c| c.gains.reach_first;
+    "FDI_ON", 0.0, 1.0, "rotor monitor decides and reconfigures: 1 on, 0 off (ours)", |c| c.fdi.enable;
+    "FDI_KAPPA", 1.0, 1e3, "rotor monitor residual observer gain, 1/s (ours)", |c| c.fdi.kappa;
+    "FDI_COS_MIN", 0.5, 1.0, "rotor monitor least cosine to a rotor column (ours)", |c| c.fdi.cos_min;
+    "FDI_LOSS_MIN", 0.05, 1.0, "rotor monitor least lost force fraction (ours)", |c| c.fdi.loss_min;
+    "FDI_PERSIST", 0.0, 1.0, "rotor monitor persistence, s (ours)", |c| c.fdi.persist_s;
+    "FDI_BASE_T", 0.01, 100.0, "rotor monitor residual baseline time constant, s (ours)", |c| c.fdi.baseline_s;
 }
 
 impl ControllerConfig {

@@ -105,6 +105,15 @@ impl Status {
     /// A computed value was non-finite and was replaced by the safe command (should not
     /// happen; logged as an error).
     pub const NUMERIC_FAULT: Status = Status(1 << 9);
+    /// The rotor monitor ([`crate::rotor_monitor`]) has declared a rotor failed or degraded
+    /// and the allocation uses its estimate (set from the decision on).
+    pub const ROTOR_FAULT_DETECTED: Status = Status(1 << 10);
+    /// A rotor is out: yaw is relaxed (its reference follows the measured yaw, only the yaw
+    /// rate is braked where the remaining rotors can, its fuzzy law and observer are frozen).
+    pub const YAW_RELAXED: Status = Status(1 << 11);
+    /// The remaining rotors cannot hold the hover (the thrust the altitude law needs exceeds
+    /// what they give with zero roll/pitch torque): controlled descent at full thrust.
+    pub const HOVER_INFEASIBLE: Status = Status(1 << 12);
 
     /// True when every flag of `other` is set in `self`.
     pub const fn contains(self, other: Status) -> bool {
@@ -141,7 +150,7 @@ impl core::ops::BitOr for Status {
 
 impl core::fmt::Display for Status {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        const NAMES: [(Status, &str); 10] = [
+        const NAMES: [(Status, &str); 13] = [
             (Status::INVALID_MEASUREMENT, "invalid-measurement"),
             (Status::INVALID_REFERENCE, "invalid-reference"),
             (Status::INVALID_DT, "invalid-dt"),
@@ -152,6 +161,9 @@ impl core::fmt::Display for Status {
             (Status::ROTOR_FAILED, "rotor-failed"),
             (Status::GAIN_GUARDED, "gain-guarded"),
             (Status::NUMERIC_FAULT, "numeric-fault"),
+            (Status::ROTOR_FAULT_DETECTED, "rotor-fault-detected"),
+            (Status::YAW_RELAXED, "yaw-relaxed"),
+            (Status::HOVER_INFEASIBLE, "hover-infeasible"),
         ];
         if self.is_ok() {
             return f.write_str("ok");

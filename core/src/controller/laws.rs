@@ -76,6 +76,7 @@ impl Controller {
         let p = self.cfg.physical;
         let mt = p.total_mass();
         let mut nom = NominalModel::at(&p, m, self.tau_prev);
+        let r = &self.fault_tolerance_begin(dt, m, &nom, r, &mut status);
         let est = self.estimates(dt, m, &mut status);
 
         let z = self.altitude_law(dt, &nom, &est, m, r, &mut status);
@@ -92,6 +93,7 @@ impl Controller {
         if a.saturated {
             status.insert(Status::ALLOCATION_SATURATED);
         }
+        self.fault_tolerance_end(dt, m, &nom, laws[3].u, &a, &mut status);
         self.update_estimators(dt, m, &nom, &est, &laws, &arm, &a, status);
 
         Command {
@@ -151,6 +153,12 @@ impl Controller {
         } else {
             ([0.0; 6], [0.0; 2])
         };
+        let mut alpha = alpha;
+        if self.yaw_relaxed() {
+            // learnt on a healthy vehicle: not used while yaw is relaxed (fault_tolerance.rs)
+            ch[2] = neutral_channel();
+            alpha[2] = 0.0;
+        }
         Estimates {
             ch,
             alpha,
@@ -449,7 +457,7 @@ impl Controller {
         }
         if self.variant.uses_fuzzy() {
             for i in 0..6 {
-                if !self.may_adapt(i, status) {
+                if !self.may_adapt(i, status) || self.channel_frozen(i) {
                     continue;
                 }
                 let bl = g.dead_zone * g.boundary[i];
