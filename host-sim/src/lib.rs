@@ -13,6 +13,8 @@
 //! - [`runner`]: whole runs of one controller or all of them.
 //! - [`tlog`]: a run as a MAVLink telemetry log (`--tlog`).
 //! - [`campaign`]: Monte Carlo fault campaigns, their shards and merge.
+//! - [`rotor_out`]: the rotor-loss campaign (each rotor off, told or detected) and its survival
+//!   figures.
 
 pub mod campaign;
 pub mod faults;
@@ -20,6 +22,7 @@ pub mod metrics;
 pub mod output;
 pub mod plant;
 pub mod plots;
+pub mod rotor_out;
 pub mod runner;
 pub mod scenario;
 pub mod sim;

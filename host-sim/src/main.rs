@@ -7,6 +7,7 @@ use std::process::ExitCode;
 
 mod cli_campaign;
 mod cli_fuzzy;
+mod cli_rotor_out;
 mod cli_sim;
 mod export;
 
@@ -35,6 +36,9 @@ enum Command {
     Campaign(cli_campaign::CampaignArgs),
     /// Merge the shards of a campaign (refuses a missing or duplicate shard).
     Merge(cli_campaign::MergeArgs),
+    /// The rotor-loss campaign on a rotor-out scenario: each rotor, controller, told or
+    /// detected; table, JSON and plots.
+    RotorOut(cli_rotor_out::RotorOutArgs),
     /// Record a closed-loop run as a measurement/reference/command table for the MCU firmware.
     ExportTrajectory(export::ExportArgs),
 }
@@ -51,6 +55,7 @@ fn main() -> ExitCode {
         Command::ExportTrajectory(a) => export::export(a),
         Command::Campaign(a) => cli_campaign::campaign(a),
         Command::Merge(a) => cli_campaign::merge(a),
+        Command::RotorOut(a) => cli_rotor_out::rotor_out(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

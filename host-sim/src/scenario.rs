@@ -241,6 +241,10 @@ pub struct RotorFaultSpec {
     pub start_s: f64,
     /// What.
     pub fault: RotorFault,
+    /// Tell the controller at the fault time (`set_rotor_effectiveness`: 0 for `off`, `k`
+    /// for `scale`; a stuck or biased rotor cannot be told), as ESC telemetry would.
+    #[serde(default)]
+    pub tell_controller: bool,
 }
 
 /// A parameter change.

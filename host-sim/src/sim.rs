@@ -20,7 +20,7 @@ use crate::plant::{self, ModelSwitches, PlantInput, PlantParams, PlantState};
 use crate::scenario::{AxisGenerator, AxisValue, Scenario};
 use mmuav_core::controller::{Controller, Variant};
 use mmuav_core::params::ControllerConfig;
-use mmuav_core::signals::{Command, Measurement, Reference};
+use mmuav_core::signals::{Command, Measurement, Reference, Status};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -175,7 +175,8 @@ struct Pending {
 enum Action {
     Note(Event),
     Parameter(String, f64, Event),
-    Rotor(usize, RotorFault, Event),
+    /// Rotor, fault, tell the controller, event.
+    Rotor(usize, RotorFault, bool, Event),
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -274,6 +275,7 @@ impl Simulation {
                 action: Action::Rotor(
                     idx,
                     f.fault,
+                    f.tell_controller,
                     Event {
                         t: f.start_s,
                         kind: "rotor_fault".into(),
@@ -502,6 +504,70 @@ impl Simulation {
         Ok(())
     }
 
+    /// Tells the controller the effectiveness of `rotor` under `fault` (as ESC telemetry
+    /// would): 0 for `off`, `k` for `scale`; nothing for a stuck or biased rotor.
+    pub fn tell_rotor_fault(&mut self, rotor: usize, fault: RotorFault) {
+        let k = match fault {
+            RotorFault::Off => 0.0,
+            RotorFault::Scale(k) => k as f32,
+            RotorFault::Stuck | RotorFault::Bias(_) => return,
+        };
+        if rotor < 6 {
+            let mut e = self.controller.allocator().effectiveness();
+            e[rotor] = k;
+            self.controller.set_rotor_effectiveness(e);
+            self.events.push(Event {
+                t: self.time(),
+                kind: "rotor_told".into(),
+                target: format!("rotor{}", rotor + 1),
+                magnitude: k as f64,
+                description: format!("controller told rotor {} effectiveness {k}", rotor + 1),
+            });
+        }
+    }
+
+    /// Events for what the controller declared this step: a rotor fault detected by its
+    /// monitor (`rotor_detected`), the hover becoming infeasible or feasible again.
+    fn note_status_changes(&mut self, t: f64, cmd: &Command) {
+        let prev = self.last.command.status;
+        let now = cmd.status;
+        let rising = |f: Status| now.contains(f) && !prev.contains(f);
+        if rising(Status::ROTOR_FAULT_DETECTED) {
+            if let Some(d) = self.controller.rotor_monitor().last_detection() {
+                self.events.push(Event {
+                    t,
+                    kind: "rotor_detected".into(),
+                    target: format!("rotor{}", d.rotor + 1),
+                    magnitude: d.effectiveness as f64,
+                    description: format!(
+                        "controller detected rotor {} {} (effectiveness {:.2})",
+                        d.rotor + 1,
+                        if d.failed() { "failed" } else { "degraded" },
+                        d.effectiveness
+                    ),
+                });
+            }
+        }
+        if rising(Status::HOVER_INFEASIBLE) {
+            self.events.push(Event {
+                t,
+                kind: "hover_infeasible".into(),
+                target: String::new(),
+                magnitude: cmd.u[3] as f64,
+                description: "controller: hover infeasible, descending at full thrust".into(),
+            });
+        }
+        if prev.contains(Status::HOVER_INFEASIBLE) && !now.contains(Status::HOVER_INFEASIBLE) {
+            self.events.push(Event {
+                t,
+                kind: "hover_feasible".into(),
+                target: String::new(),
+                magnitude: cmd.u[3] as f64,
+                description: "controller: hover feasible again".into(),
+            });
+        }
+    }
+
     fn apply_rotor_fault(&mut self, rotor: usize, fault: RotorFault) {
         self.rotor_faults[rotor] = Some(ActiveRotorFault {
             fault,
@@ -607,9 +673,12 @@ impl Simulation {
                     self.params.set(&name, v);
                     self.events.push(e);
                 }
-                Action::Rotor(i, f, e) => {
+                Action::Rotor(i, f, tell, e) => {
                     self.apply_rotor_fault(i, f);
                     self.events.push(e);
+                    if tell {
+                        self.tell_rotor_fault(i, f);
+                    }
                 }
             }
         }
@@ -643,6 +712,7 @@ impl Simulation {
             let cmd = self
                 .controller
                 .step(self.dt as f32, &meas, &reference.to_core());
+            self.note_status_changes(t, &cmd);
             let p = &self.params;
             let mut f = [0.0; 6];
             for (i, fi) in f.iter_mut().enumerate() {
@@ -829,6 +899,7 @@ mod tests {
             rotor: 2,
             start_s: 1.0,
             fault: RotorFault::Off,
+            tell_controller: false,
         });
         let mut sim = Simulation::new(&sc, Variant::Pt2fasmc).unwrap();
         while sim.time() < 1.5 {

@@ -984,6 +984,24 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
         emit(time_figure(&ctx, header, &panels, cols, skip_zero), stem)?;
     }
 
+    // Not a paper figure: the body rates, drawn when a rotor fault happened outside the
+    // paper's scenarios (the yaw rate of a vehicle with a rotor out, issue 10).
+    let rotor_fault = runs
+        .iter()
+        .any(|r| r.events.iter().any(|e| e.kind == "rotor_fault"));
+    if ctx.scenario.is_none() && rotor_fault {
+        let panels: Vec<PanelSpec> = vec![
+            ("roll rate", "φ̇ (rad/s)", "phi_dot", None),
+            ("pitch rate", "θ̇ (rad/s)", "theta_dot", None),
+            ("yaw rate", "ψ̇ (rad/s)", "psi_dot", None),
+        ];
+        let header = ctx.header("", "Body rates φ̇, θ̇, ψ̇", Vec::new());
+        emit(
+            time_figure(&ctx, header, &panels, 1, false),
+            "body_rates".into(),
+        )?;
+    }
+
     // Fig. 13 / 23: the 3D path.
     let (stem, fig) = ctx.name(7, "path_3d");
     let mut curves3 = Vec::new();
