@@ -7,8 +7,9 @@
 //!   filter through its inverse, so the filter outputs the leg's smooth reference exactly.
 //! - Rotor faults go to the plant (`inject_rotor_fault` / `clear_rotor_fault`). With
 //!   `tell_controller`, the controller is also told which rotors are out
-//!   (`set_rotor_effectiveness`), modelling a perfect failure detector; by default it is not, and
-//!   the fault-tolerant law must absorb the fault on its own.
+//!   (`set_rotor_effectiveness`), modelling a perfect failure detector; by default it is not,
+//!   and its rotor monitor (`mmuav_core::rotor_monitor`) must find the fault: its decision goes
+//!   out as a STATUSTEXT naming the rotor and the time (`Rotor 1 failed: detected t=12.031s`).
 //! - Parameters are the core's `PARAMS` table, read and written on the running controller.
 //! - The streams report the plant's true state (no estimator in the loop).
 //! - Disarmed, the arm joints are braked (held where they were, zero rate): the simulator gives
@@ -263,11 +264,31 @@ impl Vehicle for SimVehicle {
             .filter(|e| e.kind != "armed" && !e.description.contains("(injected)"))
             .map(|e| match e.kind.as_str() {
                 "divergence" => format!("Simulation stopped: {}", e.description),
+                // The controller's own finding, with the time to the millisecond (fits the
+                // 50 characters of a STATUSTEXT).
+                "rotor_detected" if e.magnitude <= 0.0 => {
+                    format!("{} failed: detected t={:.3}s", title(&e.target), e.t)
+                }
+                "rotor_detected" => format!(
+                    "{} at {:.0}%: detected t={:.3}s",
+                    title(&e.target),
+                    100.0 * e.magnitude,
+                    e.t
+                ),
+                "hover_infeasible" => format!("Hover infeasible t={:.3}s: descending", e.t),
                 _ => format!("t={:.1}s {}", e.t, e.description),
             })
             .collect();
         self.events_seen = events.len();
         new
+    }
+}
+
+/// `rotor1` -> `Rotor 1`.
+fn title(target: &str) -> String {
+    match target.strip_prefix("rotor") {
+        Some(n) => format!("Rotor {n}"),
+        None => target.to_string(),
     }
 }
 
@@ -339,7 +360,8 @@ mod tests {
     }
 
     /// FAILURE_TYPE_WRONG (half the thrust of rotor 1) in a 2 m hover: the controller, not told,
-    /// takes up the loss (rotor 1 commanded harder) and the vehicle stays within 5 cm.
+    /// finds it (its rotor monitor declares rotor 1 at about half its effectiveness, and the
+    /// allocation shares the load out) and the vehicle stays within 5 cm.
     #[test]
     fn loss_of_effectiveness_is_absorbed() {
         let mut v = vehicle();
@@ -365,12 +387,13 @@ mod tests {
             worst < 0.05,
             "worst position error {worst} m after the fault"
         );
-        let after = v.state().rotor_forces;
-        assert!(
-            after[0] > before[0] * 1.3,
-            "rotor 1: {} -> {} N",
-            before[0],
-            after[0]
+        let d = v.sim().controller().rotor_monitor().last_detection();
+        let d = d.unwrap_or_else(|| panic!("rotor 1 at 50 % not detected; forces {before:?}"));
+        assert_eq!(d.rotor, 0, "{d:?}");
+        assert!((d.effectiveness - 0.5).abs() < 0.1, "{d:?}");
+        assert_eq!(
+            v.sim().controller().allocator().effectiveness()[0],
+            d.effectiveness
         );
         assert_eq!(v.state().rotor_failure[0], RotorFailure::Scale(0.5));
     }

@@ -192,9 +192,11 @@ def test_arm_fly_to_setpoint_inject_motor_failure_and_stay_in_the_air(gw):
     texts = gw.texts(msgs)
     assert any(t.startswith("Failure: motor 1") for t in texts), texts
     assert not any("stopped" in t for t in texts), texts
+    # Rotor 1 lost half its thrust: the controller's rotor monitor finds it (issue 10) and
+    # says so; the allocation then shares the load out.
+    assert any(t.startswith("Rotor 1 at ") and "detected t=" in t for t in texts), texts
     after = servo_means(msgs[len(msgs) // 2:])
-    # Rotor 1 lost half its thrust: the controller commands it harder.
-    assert after[0] > before[0] + 100, (before, after)
+    assert all(1000 < v < 2000 for v in after), after
     pos = [m for _, m in msgs if m.get_type() == "LOCAL_POSITION_NED"]
     assert len(pos) > 50
     assert all(p.z < -1.5 for p in pos), "vehicle stayed in the air"

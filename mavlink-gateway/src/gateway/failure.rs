@@ -56,7 +56,11 @@ impl Gateway {
                 self.ack(h, cmd, MAV_RESULT_ACCEPTED);
                 self.text(
                     MavSeverity::MAV_SEVERITY_CRITICAL,
-                    format!("Failure: motor {} {failure}", rotor + 1),
+                    format!(
+                        "Failure: motor {} {failure} t={:.3}s",
+                        rotor + 1,
+                        v.state().time
+                    ),
                 );
             }
             Err(e) => self.refuse(h, cmd, MAV_RESULT_FAILED, format!("Failure: {e}")),

@@ -20,13 +20,17 @@ const VERSION: (u32, u32, u32) = (0, 1, 0);
 /// Controller status flags reported by STATUSTEXT when they change (the fault-like ones; the
 /// frequent TILT_LIMITED, ALLOCATION_SATURATED, GAIN_GUARDED and ADAPTATION_FROZEN only go out
 /// in the `status` and `sat` NAMED_VALUE_FLOATs).
-pub const REPORTED_STATUS: [(Status, &str); 6] = [
+pub const REPORTED_STATUS: [(Status, &str); 9] = [
     (Status::INVALID_MEASUREMENT, "INVALID_MEASUREMENT"),
     (Status::INVALID_REFERENCE, "INVALID_REFERENCE"),
     (Status::INVALID_DT, "INVALID_DT"),
     (Status::FUZZY_DEGENERATE, "FUZZY_DEGENERATE"),
     (Status::ROTOR_FAILED, "ROTOR_FAILED"),
     (Status::NUMERIC_FAULT, "NUMERIC_FAULT"),
+    // short, so that all four fit one STATUSTEXT
+    (Status::ROTOR_FAULT_DETECTED, "DETECTED"),
+    (Status::YAW_RELAXED, "YAW_FREE"),
+    (Status::HOVER_INFEASIBLE, "NO_HOVER"),
 ];
 
 impl Gateway {
