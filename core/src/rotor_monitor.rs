@@ -260,11 +260,11 @@ impl RotorMonitor {
                 let mut unit = [0.0f32; 6];
                 unit[i] = 1.0;
                 let a = alloc.forward(&unit); // a_i e_i
-                let dot = |n: usize, x: &[f32; 4]| -> f32 {
-                    (0..n).map(|m| a[m] * self.w[m] * x[m]).sum()
-                };
-                let (aw_d, aw_a) = (dot(4, &d), dot(4, &a));
-                let (awt_d, awt_a) = (dot(3, &d), dot(3, &a));
+                                              // over the torque rows U1..U3, and the thrust row U4 added
+                let dot3 = |x: &[f32; 4]| -> f32 { (0..3).map(|m| a[m] * self.w[m] * x[m]).sum() };
+                let (awt_d, awt_a) = (dot3(&d), dot3(&a));
+                let aw_d = awt_d + a[3] * self.w[3] * d[3];
+                let aw_a = awt_a + a[3] * self.w[3] * a[3];
                 if aw_a <= 0.0 || awt_a <= 0.0 {
                     continue;
                 }
@@ -322,6 +322,9 @@ impl RotorMonitor {
             return None;
         }
         let (_, _, delta, test) = hit?;
+        // `min` only restates what the search guarantees (rotor < 6, test < 2), without a
+        // bounds check (the firmware has no panic path).
+        let (i, test) = (i.min(5), test.min(1));
         // The residual still rises towards its final value through the lag 1/k: extrapolate
         // it (`delta + delta_dot / k`, exact for a step behind a first-order lag) and compare
         // with the force commanded now.

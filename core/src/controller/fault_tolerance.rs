@@ -74,6 +74,21 @@ impl FaultTolerance {
     }
 }
 
+/// `x` rounded to an integer for a log message (integers only: float formatting would link
+/// core's float printing, and its panic paths, into the firmware).
+fn whole(x: f32) -> i32 {
+    if x.is_finite() {
+        libm::roundf(x) as i32
+    } else {
+        0
+    }
+}
+
+/// Seconds as whole milliseconds, for a log message.
+fn ms(t: f32) -> i32 {
+    whole(1000.0 * t)
+}
+
 fn channel_velocities4(m: &Measurement) -> [f32; 4] {
     let [dphi, dtheta, dpsi] = m.attitude_rate;
     [dphi, dtheta, dpsi, m.velocity[2]]
@@ -124,25 +139,26 @@ impl Controller {
         let g = [nom.g[0], nom.g[1], nom.g[2], nom.g[3]];
         if let Some(d) = self.ft.monitor.assess(dt, &v, &g, &self.alloc) {
             let mut e = self.alloc.effectiveness();
-            e[d.rotor] = d.effectiveness;
+            if let Some(x) = e.get_mut(d.rotor) {
+                *x = d.effectiveness;
+            }
             self.alloc.set_effectiveness(e);
             self.ft.detected = true;
             if d.failed() {
                 log::warn!(
-                    "rotor {} failure detected at t = {:.3} s (onset {:.3} s): allocating over \
-                     the other five, yaw relaxed",
+                    "rotor {} failure detected at t = {} ms (onset {} ms): allocating over the \
+                     other five, yaw relaxed",
                     d.rotor + 1,
-                    d.at_s,
-                    d.onset_s
+                    ms(d.at_s),
+                    ms(d.onset_s)
                 );
             } else {
                 log::warn!(
-                    "rotor {} degraded, detected at t = {:.3} s (onset {:.3} s): effectiveness \
-                     {:.2}",
+                    "rotor {} degraded, detected at t = {} ms (onset {} ms): effectiveness {} %",
                     d.rotor + 1,
-                    d.at_s,
-                    d.onset_s,
-                    d.effectiveness
+                    ms(d.at_s),
+                    ms(d.onset_s),
+                    whole(100.0 * d.effectiveness)
                 );
             }
         }
@@ -191,12 +207,18 @@ impl Controller {
             let (got, t_max) = (a.achieved[3], self.thrust_max());
             if self.ft.infeasible {
                 log::warn!(
-                    "hover infeasible: the altitude law needs {u4_request:.1} N, the rotors give \
-                     {got:.1} N with the roll/pitch torque needed ({t_max:.1} N level): \
-                     descending at full thrust"
+                    "hover infeasible: the altitude law needs {} N, the rotors give {} N with the \
+                     roll/pitch torque needed ({} N level): descending at full thrust",
+                    whole(u4_request),
+                    whole(got),
+                    whole(t_max)
                 );
             } else {
-                log::info!("hover feasible again ({u4_request:.1} N asked, {got:.1} N given)");
+                log::info!(
+                    "hover feasible again ({} N asked, {} N given)",
+                    whole(u4_request),
+                    whole(got)
+                );
             }
         }
         if self.ft.infeasible {
