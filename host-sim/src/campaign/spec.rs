@@ -724,6 +724,7 @@ impl Campaign {
                             RotorKind::Scale => RotorFault::Scale(v),
                             RotorKind::Bias => RotorFault::Bias(v),
                         },
+                        tell_controller: false,
                     });
                 }
             }
