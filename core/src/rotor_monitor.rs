@@ -39,8 +39,11 @@
 //! one rotor; with the column taken as `a_i e_i`, `delta_i` is in units of the modelled
 //! force). Its effectiveness estimate is `e_i' = e_i (1 - delta_inf / F_i)` with `F_i` the
 //! force commanded now and `delta_inf = delta_i + delta_i_dot / k` the value the residual is
-//! rising to behind its lag (exact for a step loss); below [`FAILED_BELOW`] the rotor counts as failed (`e = 0`). After a decision the
-//! monitor holds off for [`HOLD_OFF_S`] while the loop settles, then watches the other rotors.
+//! rising to behind its lag (exact for a step loss); below [`FAILED_BELOW`] the rotor counts
+//! as failed (`e = 0`). After a decision the monitor holds off for [`HOLD_OFF_S`] while the loop settles, then watches the other rotors;
+//! after a rotor has been declared failed it decides nothing more (one rotor out is what a
+//! hexacopter survives; a second decision there would rest on residuals of a vehicle already
+//! outside its model, e.g. one that cannot hover).
 //!
 //! The expected detection time is `ln(1/(1 - l_min)) / k + t_p`: 10 ms + 20 ms at the
 //! defaults for a rotor that stops (measured in docs/results.md, "Rotor loss").
@@ -299,7 +302,9 @@ impl RotorMonitor {
         }
         self.reading = MonitorReading { residual: d, best };
         let delta_prev = core::mem::replace(&mut self.delta_prev, deltas);
-        let hit = hit.filter(|_| self.clock >= self.hold_until);
+        // One rotor out is what a hexacopter survives: after a failure, no further decision.
+        let failed_before = self.last.is_some_and(|d| d.failed());
+        let hit = hit.filter(|_| self.clock >= self.hold_until && !failed_before);
         match (hit, self.candidate) {
             (Some((i, _, _, _)), Some((j, _))) if i == j => {}
             (Some((i, _, _, _)), _) => self.candidate = Some((i, self.clock)),
