@@ -212,10 +212,13 @@ fn sitl(a: SitlArgs) -> Result<(), String> {
     );
     let c = gw.counters();
     eprintln!(
-        "mmuav-gateway: stopped at t_sim = {:.3} s after {:.3} s wall ({} steps, {} lag resets, {} datagrams sent, {} send errors)",
+        "mmuav-gateway: stopped at t_sim = {:.3} s after {:.3} s wall ({} steps, {} deadline misses (> {} periods late, latest {:.1} ms), {} lag resets, {} datagrams sent, {} send errors)",
         report.sim_time,
         report.wall_time,
         report.steps,
+        report.deadline_misses,
+        runner::DEADLINE_PERIODS,
+        report.max_lateness_s * 1e3,
         report.lag_resets,
         report.sent,
         links.iter().map(|l| l.send_errors).sum::<u64>()

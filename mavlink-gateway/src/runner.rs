@@ -59,7 +59,17 @@ pub struct RunReport {
     pub lag_resets: u64,
     /// Datagrams sent.
     pub sent: u64,
+    /// Control steps run more than [`DEADLINE_PERIODS`] control periods after their real-time
+    /// due time (paced runs only).
+    pub deadline_misses: u64,
+    /// The latest a control step ran after its due time, s (paced runs only).
+    pub max_lateness_s: f64,
 }
+
+/// A paced control step that runs more than this many control periods after its due time
+/// counts as a missed deadline. The loop sleeps up to 1 ms between ticks and then catches up
+/// in a batch, so one period of lateness is the pacing itself, not a miss.
+pub const DEADLINE_PERIODS: f64 = 2.0;
 
 /// Runs until `stop` is set or `until` seconds of simulation time have passed.
 pub fn run<V: Vehicle>(
@@ -118,6 +128,12 @@ pub fn run_logged<V: Vehicle>(
                 let target = anchor_sim + (now - anchor_wall).as_secs_f64() * x;
                 let deadline = Instant::now() + Duration::from_millis(20);
                 while time + 0.5 * dt <= target && Instant::now() < deadline && !halted {
+                    // due at the wall time where the pacing line reaches this step's start
+                    let late = (now - anchor_wall).as_secs_f64() - (time - anchor_sim) / x;
+                    if late > DEADLINE_PERIODS * dt / x {
+                        report.deadline_misses += 1;
+                    }
+                    report.max_lateness_s = report.max_lateness_s.max(late);
                     v.step();
                     report.steps += 1;
                     time = v.state().time;
