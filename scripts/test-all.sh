@@ -54,6 +54,22 @@ cargo build --workspace --profile ci --bins
 export MMUAV_BIN_DIR="$root/target/ci"
 "$venv/bin/python" -m pytest tests/python -q
 
+step "Fuzz targets: ${MMUAV_FUZZ_SECONDS:-15} s of each (cargo-fuzz + libFuzzer; stable with RUSTC_BOOTSTRAP=1)"
+# fuzz/ is outside the workspace; its targets, seeds and the long runs are in docs/reliability.md.
+command -v cargo-fuzz >/dev/null 2>&1 || cargo install cargo-fuzz --locked
+(
+    cd fuzz
+    export RUSTC_BOOTSTRAP=1
+    cargo fuzz build -O
+    for t in step gateway scenario_toml json_lines; do
+        mkdir -p "corpus/$t"
+        seeds="seeds/$t"
+        [ "$t" = scenario_toml ] && seeds=../scenarios
+        cargo fuzz run -O "$t" "corpus/$t" "$seeds" -- \
+            -max_total_time="${MMUAV_FUZZ_SECONDS:-15}" -timeout=10 -rss_limit_mb=2048 -print_final_stats=1
+    done
+)
+
 if [ -f benches/mcu/Cargo.toml ]; then
     step "MCU firmware under QEMU (mps2-an386, Cortex-M4F)"
     (cd benches/mcu && cargo build --release --bins && cargo run --release)

@@ -177,43 +177,52 @@ where
 pub fn type_reduce(a: TypeReduceArgs) -> Result<(), String> {
     let method = TypeReducer::from(a.method);
     let mut order = DynSortOrder::new();
-    stream(|line| {
-        let sys: SystemLine =
-            serde_json::from_slice(line).map_err(|e| format!("invalid JSON system: {e}"))?;
-        let n = sys.theta.len();
-        if n == 0 || n > MAX_DYN_RULES {
-            return Err(format!(
-                "theta has {n} entries; 1 to {MAX_DYN_RULES} are supported"
-            ));
-        }
-        if sys.f_lower.len() != n || sys.f_upper.len() != n {
-            return Err(format!(
-                "lengths differ: theta {n}, f_lower {}, f_upper {}",
-                sys.f_lower.len(),
-                sys.f_upper.len()
-            ));
-        }
-        let theta = to_f32(&sys.theta, "theta")?;
-        let lo = to_f32(&sys.f_lower, "f_lower")?;
-        let up = to_f32(&sys.f_upper, "f_upper")?;
-        let mut w_l = vec![0.0f32; n];
-        let mut w_r = vec![0.0f32; n];
-        let r = method
-            .reduce_slice(&theta, &lo, &up, &mut order, &mut w_l, &mut w_r)
-            .map_err(describe)?;
-        let out = ReductionLine {
-            y_l: r.y_l,
-            y_r: r.y_r,
-            y: r.y,
-            k_l: r.k_l,
-            k_r: r.k_r,
-            iterations: r.iterations,
-            w: None,
-            w_l: a.basis.then_some(w_l),
-            w_r: a.basis.then_some(w_r),
-        };
-        serde_json::to_string(&out).map_err(|e| e.to_string())
-    })
+    stream(|line| reduce_line(method, a.basis, &mut order, line))
+}
+
+/// One line of `type-reduce`: a JSON system in, the JSON reduction (or the problem) out. Also
+/// the entry point of the `json_lines` fuzz target.
+pub(crate) fn reduce_line(
+    method: TypeReducer,
+    basis: bool,
+    order: &mut DynSortOrder,
+    line: &[u8],
+) -> Result<String, String> {
+    let sys: SystemLine =
+        serde_json::from_slice(line).map_err(|e| format!("invalid JSON system: {e}"))?;
+    let n = sys.theta.len();
+    if n == 0 || n > MAX_DYN_RULES {
+        return Err(format!(
+            "theta has {n} entries; 1 to {MAX_DYN_RULES} are supported"
+        ));
+    }
+    if sys.f_lower.len() != n || sys.f_upper.len() != n {
+        return Err(format!(
+            "lengths differ: theta {n}, f_lower {}, f_upper {}",
+            sys.f_lower.len(),
+            sys.f_upper.len()
+        ));
+    }
+    let theta = to_f32(&sys.theta, "theta")?;
+    let lo = to_f32(&sys.f_lower, "f_lower")?;
+    let up = to_f32(&sys.f_upper, "f_upper")?;
+    let mut w_l = vec![0.0f32; n];
+    let mut w_r = vec![0.0f32; n];
+    let r = method
+        .reduce_slice(&theta, &lo, &up, order, &mut w_l, &mut w_r)
+        .map_err(describe)?;
+    let out = ReductionLine {
+        y_l: r.y_l,
+        y_r: r.y_r,
+        y: r.y,
+        k_l: r.k_l,
+        k_r: r.k_r,
+        iterations: r.iterations,
+        w: None,
+        w_l: basis.then_some(w_l),
+        w_r: basis.then_some(w_r),
+    };
+    serde_json::to_string(&out).map_err(|e| e.to_string())
 }
 
 #[derive(Debug, Deserialize)]
@@ -252,7 +261,7 @@ enum Point {
 }
 
 /// A checked dynamic rule base.
-struct DynFis {
+pub(crate) struct DynFis {
     sets: Vec<It2Gaussian>,
     mfs: usize,
     inputs: usize,
@@ -261,7 +270,7 @@ struct DynFis {
     method: TypeReducer,
 }
 
-fn parse_fis(text: &str, method: Option<Method>) -> Result<DynFis, String> {
+pub(crate) fn parse_fis(text: &str, method: Option<Method>) -> Result<DynFis, String> {
     let d: FisDesc =
         serde_json::from_str(text).map_err(|e| format!("invalid system description: {e}"))?;
     let inputs = d.inputs.len();
@@ -363,56 +372,66 @@ fn fis_eval(a: FisEvalArgs) -> Result<(), String> {
     let text = std::fs::read_to_string(&a.system)
         .map_err(|e| format!("reading {}: {e}", a.system.display()))?;
     let fis = parse_fis(&text, a.method).map_err(|e| format!("{}: {e}", a.system.display()))?;
-    let n = fis.theta.len();
     let mut order = DynSortOrder::new();
-    stream(|line| {
-        let p: Point = serde_json::from_slice(line)
-            .map_err(|e| format!("invalid point (want {{\"x\":[..]}} or [..]): {e}"))?;
-        let x = match p {
-            Point::Object { x } | Point::Array(x) => x,
-        };
-        if x.len() != fis.inputs {
-            return Err(format!(
-                "point has {} coordinates, the system has {} inputs",
-                x.len(),
-                fis.inputs
-            ));
-        }
-        let x = to_f32(&x, "x")?;
-        let mut lo = vec![0.0f32; n];
-        let mut up = vec![0.0f32; n];
-        grid_firing(
-            &fis.sets,
-            fis.mfs,
-            fis.lower_scale,
-            &x,
-            !a.literal,
-            &mut lo,
-            &mut up,
-        )
+    stream(|line| eval_line(&fis, a.literal, a.basis, &mut order, line))
+}
+
+/// One line of `fis eval`: a JSON point in, the JSON output (or the problem) out. Also the
+/// entry point of the `json_lines` fuzz target.
+pub(crate) fn eval_line(
+    fis: &DynFis,
+    literal: bool,
+    basis: bool,
+    order: &mut DynSortOrder,
+    line: &[u8],
+) -> Result<String, String> {
+    let n = fis.theta.len();
+    let p: Point = serde_json::from_slice(line)
+        .map_err(|e| format!("invalid point (want {{\"x\":[..]}} or [..]): {e}"))?;
+    let x = match p {
+        Point::Object { x } | Point::Array(x) => x,
+    };
+    if x.len() != fis.inputs {
+        return Err(format!(
+            "point has {} coordinates, the system has {} inputs",
+            x.len(),
+            fis.inputs
+        ));
+    }
+    let x = to_f32(&x, "x")?;
+    let mut lo = vec![0.0f32; n];
+    let mut up = vec![0.0f32; n];
+    grid_firing(
+        &fis.sets,
+        fis.mfs,
+        fis.lower_scale,
+        &x,
+        !literal,
+        &mut lo,
+        &mut up,
+    )
+    .map_err(describe)?;
+    let mut w_l = vec![0.0f32; n];
+    let mut w_r = vec![0.0f32; n];
+    let r = fis
+        .method
+        .reduce_slice(&fis.theta, &lo, &up, order, &mut w_l, &mut w_r)
         .map_err(describe)?;
-        let mut w_l = vec![0.0f32; n];
-        let mut w_r = vec![0.0f32; n];
-        let r = fis
-            .method
-            .reduce_slice(&fis.theta, &lo, &up, &mut order, &mut w_l, &mut w_r)
-            .map_err(describe)?;
-        let w = w_l
-            .iter()
-            .zip(&w_r)
-            .map(|(l, r)| 0.5 * l + 0.5 * r)
-            .collect();
-        let out = ReductionLine {
-            y_l: r.y_l,
-            y_r: r.y_r,
-            y: r.y,
-            k_l: r.k_l,
-            k_r: r.k_r,
-            iterations: r.iterations,
-            w: Some(w),
-            w_l: a.basis.then_some(w_l),
-            w_r: a.basis.then_some(w_r),
-        };
-        serde_json::to_string(&out).map_err(|e| e.to_string())
-    })
+    let w = w_l
+        .iter()
+        .zip(&w_r)
+        .map(|(l, r)| 0.5 * l + 0.5 * r)
+        .collect();
+    let out = ReductionLine {
+        y_l: r.y_l,
+        y_r: r.y_r,
+        y: r.y,
+        k_l: r.k_l,
+        k_r: r.k_r,
+        iterations: r.iterations,
+        w: Some(w),
+        w_l: basis.then_some(w_l),
+        w_r: basis.then_some(w_r),
+    };
+    serde_json::to_string(&out).map_err(|e| e.to_string())
 }
