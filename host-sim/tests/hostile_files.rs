@@ -142,6 +142,7 @@ fn mutate(file: &str, load: &dyn Fn(&str, &str) -> Result<(), String>) -> (usize
 fn hostile_scenario_files_get_errors_naming_the_key() {
     for f in ["scenario1.toml", "scenario2.toml", "scenario2-nominal.toml"] {
         let (tried, rejected) = mutate(f, &|t, _| load_scenario(t));
+        eprintln!("{f}: {tried} hostile values tried, {rejected} rejected naming the key");
         assert!(
             tried > 300 && rejected > tried / 2,
             "{f}: {rejected} of {tried}"
@@ -163,6 +164,7 @@ fn hostile_campaign_files_get_errors_naming_the_key() {
             );
             load_campaign(&t, &dir, tag)
         });
+        eprintln!("{f}: {tried} hostile values tried, {rejected} rejected naming the key");
         assert!(
             tried > 300 && rejected > tried / 2,
             "{f}: {rejected} of {tried}"

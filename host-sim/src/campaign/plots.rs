@@ -125,7 +125,7 @@ fn scatter(
         let mut ch = ChartBuilder::on(&panels[k])
             .caption(
                 format!(
-                    "{}: {} of {} runs diverged",
+                    "{}: {} of the {} runs shown diverged",
                     meta.controllers[k],
                     lost,
                     p.len()
