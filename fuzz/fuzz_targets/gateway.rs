@@ -161,14 +161,14 @@ fuzz_target!(|data: &[u8]| {
                 let mut f = match which {
                     0 | 1 => right.encode(&msg),
                     2 => wrong.encode(&msg),
-                    _ => {
-                        if !matches!(msg, MavMessage::HEARTBEAT(_)) {
-                            unsigned_non_heartbeat_sent += 1;
-                        }
-                        plain.encode(&msg)
-                    }
+                    _ => plain.encode(&msg),
                 };
-                match u.int_in_range(0u8..=7).unwrap_or(0) {
+                let mutation = u.int_in_range(0u8..=7).unwrap_or(0);
+                // an intact unsigned frame (not a HEARTBEAT) must be refused as unsigned
+                if which == 3 && mutation >= 4 && !matches!(msg, MavMessage::HEARTBEAT(_)) {
+                    unsigned_non_heartbeat_sent += 1;
+                }
+                match mutation {
                     0 if !f.is_empty() => {
                         let i = u.choose_index(f.len()).unwrap_or(0);
                         f[i] ^= 1 << u.int_in_range(0u8..=7).unwrap_or(0);
@@ -219,7 +219,7 @@ fuzz_target!(|data: &[u8]| {
         c.frames,
         c.dropped()
     );
-    if signing && unsigned_non_heartbeat_sent > 0 {
-        assert!(c.unsigned + c.garbage + c.truncated + c.bad_crc + c.malformed + c.unknown_id > 0, "{c:?}");
+    if signing {
+        assert!(c.unsigned >= unsigned_non_heartbeat_sent, "{unsigned_non_heartbeat_sent} intact unsigned frames sent: {c:?}");
     }
 });
