@@ -10,39 +10,61 @@
 //!    over the working rotors.
 //! 2. **Bounds** `[0, F_max]` by redistribution: the rotor that violates its bound most is fixed
 //!    at the bound and the rest is re-solved over the remaining rotors ("redistributed
-//!    pseudo-inverse", at most 6 rounds).
+//!    pseudo-inverse", at most 6 rounds). It counts only when it meets the target; where it
+//!    finds no bounded solution for a reachable target (near the bounds' corners), the forces
+//!    come from the reachable set itself (below).
 //! 3. **Priority** (sequential desaturation, as PX4's control_allocator and ArduPilot's yaw
 //!    headroom): roll, pitch and thrust are allocated first, without yaw. If they cannot all be
-//!    met, thrust is moved towards the middle of the rotor range (bisection) to keep roll/pitch,
-//!    and if that is not enough roll/pitch are scaled down together (direction kept). Yaw is
-//!    added last with whatever headroom is left.
+//!    met, roll/pitch are scaled down together (direction kept) to the largest scale reachable
+//!    at mid thrust, then thrust is moved from the middle of the rotor range towards the request
+//!    as far as that roll/pitch allows. Yaw is added last with whatever headroom is left.
 //! 4. **Nearest yaw** when the requested yaw is out of reach with roll, pitch and thrust kept
 //!    (too large, or of a sign the remaining rotors cannot give: with rotor 1 failed and no
 //!    roll/pitch torque `U3 = -3 c_v F4 <= 0`): the reachable yaw torques form an interval
-//!    `[U3_lo, U3_hi]`, the two ends found exactly as the linear programme
-//!    `min / max U3 s.t. A_(1,2,4) diag(e) F = [U1, U2, U4], 0 <= F <= F_max` (its vertices
-//!    visited), and yaw is allocated at `clamp(U3, U3_lo, U3_hi)`: the least `|yaw error|` with
-//!    the higher priorities untouched.
+//!    `[U3_lo, U3_hi]`, and yaw is allocated at `clamp(U3, U3_lo, U3_hi)`: the least
+//!    `|yaw error|` with the higher priorities untouched.
 //! 5. What could not be delivered is reported in [`Allocation::unallocated`] (`U - A F`).
 //!
-//! Everything is fixed-size and runs a bounded number of operations (at most 2 bisections of
-//! 10 steps of at most 6 redistribution rounds, each a 4x4 solve, and in 4 one visit of at
-//! most 160 vertices). The Gram matrix
-//! `A_free A_free^T` of a round depends only on which rotors are free, and the searches meet
-//! the same few sets again and again, so each one is built and eliminated once per allocation
-//! (`GRAM_CACHE` of them kept) and every later round only substitutes: the same bits as
-//! eliminating each time, at about half the cost of a desaturating allocation on a Cortex-M4F
-//! (docs/performance.md).
+//! The searches of 3 and the interval of 4 are exact and need no trial solves: the reachable
+//! `[U1, U2, U4]` and `[U1, U2, U3, U4]` are zonotopes whose 15 and 20 bounding slabs are built
+//! with the effectiveness ([`zonotope`]), so each search is one pass of dot products and one
+//! division per slab, and a point on the boundary of the roll/pitch/thrust set has unique
+//! forces (read off the face; yaw is then fixed). Everything is fixed-size and runs a bounded
+//! number of operations: at most two redistributions (phase 1 and 2, at most 6 rounds each, a
+//! 4x4 solve per round), six slab passes and, only when the redistribution misses a reachable
+//! yaw, one visit of at most 160 vertices of the linear programme
+//! `min / max U3 s.t. A_(1,2,4) diag(e) F = [U1, U2, U4], 0 <= F <= F_max`. Rotor sets that do
+//! not span the four rows (fewer than four independent working rotors) keep the earlier
+//! bisection search (2 x 10 trial redistributions). The Gram matrix `A_free A_free^T` of a
+//! round depends only on which rotors are free, so each one is eliminated once per allocation
+//! (`GRAM_CACHE` of them kept) and later rounds only substitute: the same bits.
 
 // Index loops over rotors and rows read like the equations; keep them.
 #![allow(clippy::needless_range_loop)]
 
+mod zonotope;
+
 use crate::math::clamp;
 use crate::params::PhysicalParams;
 use libm::fabsf;
+use zonotope::Zonotope;
 
-/// Bisection steps of the desaturation searches (resolution `2^-10` of the searched range).
+/// Bisection steps of the fallback desaturation search (resolution `2^-10` of the searched
+/// range).
 const BISECTION_STEPS: usize = 10;
+
+/// Rows of phase 1 (roll, pitch, thrust) and of phase 2 (all four).
+const G1: [usize; 3] = [0, 1, 3];
+const ALL: [usize; 4] = [0, 1, 2, 3];
+
+/// Where phase 1 ended: the request met, a point inside the reachable set (yaw may still have
+/// room), or a point on its boundary (yaw fixed).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum End {
+    Exact,
+    Interior,
+    Boundary,
+}
 
 /// A yaw torque within this of the request counts as met (N m; the `saturated` tolerance of
 /// [`RotorAllocator::allocate`] at a zero request).
@@ -92,6 +114,10 @@ pub struct RotorAllocator {
     /// Rotor effectiveness in `[0, 1]`.
     eff: [f32; 6],
     f_max: f32,
+    /// The wrenches `[U1, U2, U4]` the rotors can give (rebuilt with the effectiveness).
+    z3: Zonotope<3, 15>,
+    /// The same with yaw, `[U1, U2, U3, U4]`.
+    z4: Zonotope<4, 20>,
 }
 
 impl RotorAllocator {
@@ -101,16 +127,34 @@ impl RotorAllocator {
         let r = p.l * libm::sqrtf(3.0) / 2.0;
         let h = p.l / 2.0;
         let c = p.c_v;
+        let a = [
+            [0.0, -r, -r, 0.0, r, r],
+            [2.0 * h, h, -h, -2.0 * h, -h, h],
+            [c, -c, c, -c, c, -c],
+            [1.0; 6],
+        ];
+        let eff = [1.0; 6];
         RotorAllocator {
-            a: [
-                [0.0, -r, -r, 0.0, r, r],
-                [2.0 * h, h, -h, -2.0 * h, -h, h],
-                [c, -c, c, -c, c, -c],
-                [1.0; 6],
-            ],
-            eff: [1.0; 6],
+            a,
+            eff,
             f_max: p.f_max,
+            z3: Self::zonotope3(&a, &eff, p.f_max),
+            z4: Self::zonotope4(&a, &eff, p.f_max),
         }
+    }
+
+    fn zonotope3(a: &[[f32; 6]; 4], eff: &[f32; 6], f_max: f32) -> Zonotope<3, 15> {
+        Zonotope::new3(
+            core::array::from_fn(|k| [a[0][k] * eff[k], a[1][k] * eff[k], a[3][k] * eff[k]]),
+            f_max,
+        )
+    }
+
+    fn zonotope4(a: &[[f32; 6]; 4], eff: &[f32; 6], f_max: f32) -> Zonotope<4, 20> {
+        Zonotope::new4(
+            core::array::from_fn(|k| core::array::from_fn(|r| a[r][k] * eff[k])),
+            f_max,
+        )
     }
 
     /// Sets the rotor effectiveness (each clamped to `[0, 1]`, NaN = 0); 0 marks a failed
@@ -123,6 +167,8 @@ impl RotorAllocator {
                 0.0
             };
         }
+        self.z3 = Self::zonotope3(&self.a, &self.eff, self.f_max);
+        self.z4 = Self::zonotope4(&self.a, &self.eff, self.f_max);
     }
 
     /// The current effectiveness.
@@ -198,23 +244,137 @@ impl RotorAllocator {
         }
     }
 
+    /// Sections 3 and 4 of the module doc with exact line searches on the precomputed
+    /// zonotopes ([`zonotope`]); the bisection search when the rotors left do not span roll,
+    /// pitch, thrust and yaw (fewer than four independent ones).
     fn prioritized(&self, u: &[f32; 4]) -> [f32; 6] {
-        const G1: [usize; 3] = [0, 1, 3];
-        const ALL: [usize; 4] = [0, 1, 2, 3];
-        let (mut g1, mut all) = (GramCache::new(), GramCache::new());
+        if !self.z3.full {
+            return self.prioritized_bisection(u);
+        }
+        let mut g1 = GramCache::new();
+        let (base, kept, end) = self.phase1(u, &mut g1);
+        if end == End::Boundary {
+            // On the boundary of the roll/pitch/thrust set the forces are unique (module doc of
+            // `zonotope`), so is the yaw: nothing is left to give.
+            return base;
+        }
+        if !self.z4.full {
+            return self.phase2_lp(u, base, &kept);
+        }
+        let mut all = GramCache::new();
+        if u[2] == 0.0 && fabsf(self.row(2, &base)) <= YAW_TOL {
+            return base;
+        }
+        // Phase 2: yaw with what is left.
+        let (f, ok) = self.rpi(&ALL, &[kept[0], kept[1], u[2], kept[2]], &mut all);
+        if ok {
+            return f;
+        }
+        // Out of reach (module doc, 4): at most the reachable `[U3_lo, U3_hi]` with roll, pitch
+        // and thrust kept; `base` is itself a reachable point, so the interval holds it.
+        let (y_lo, y_hi) = self.z4.yaw_range(&kept);
+        let y_base = self.row(2, &base);
+        let y = clamp(u[2], y_lo.min(y_base), y_hi.max(y_base));
+        if fabsf(y - u[2]) > YAW_TOL {
+            let (f, ok) = self.rpi(&ALL, &[kept[0], kept[1], y, kept[2]], &mut all);
+            if ok {
+                return f;
+            }
+        }
+        let (f_lo, f_hi) = self.yaw_ends(&kept, &base);
+        self.yaw_segment(&f_lo, &f_hi, y)
+    }
+
+    /// Phase 1 (roll, pitch, thrust) with exact line searches: the forces, the `[U1, U2, U4]`
+    /// they give, and where that point lies.
+    fn phase1(&self, u: &[f32; 4], g1: &mut GramCache) -> ([f32; 6], [f32; 3], End) {
+        let p = [u[0], u[1], u[3]];
+        let z = &self.z3;
+        if z.contains(&p) {
+            let (f, ok) = self.rpi(&G1, &p, g1);
+            if ok {
+                return (f, p, End::Exact);
+            }
+            // Reachable, but the redistribution missed the forces: the ray from the centre.
+            return (z.forces(&p), p, End::Interior);
+        }
+        let t_mid = 0.5 * self.capacity();
+        // 1a: the largest roll/pitch scale feasible at mid thrust.
+        let o = [0.0, 0.0, t_mid];
+        let beta = if z.contains(&o) {
+            clamp(z.exit(&o, &[u[0], u[1], 0.0]).0, 0.0, 1.0)
+        } else {
+            0.0
+        };
+        let (r, pt) = (beta * u[0], beta * u[1]);
+        // 1b: thrust from mid towards the request as far as roll/pitch allow.
+        let q0 = [r, pt, t_mid];
+        let s = if z.contains(&q0) {
+            clamp(z.exit(&q0, &[0.0, 0.0, u[3] - t_mid]).0, 0.0, 1.0)
+        } else {
+            0.0
+        };
+        if s >= 1.0 {
+            let kept = [r, pt, u[3]];
+            let (f, ok) = self.rpi(&G1, &kept, g1);
+            let f = if ok { f } else { z.forces(&kept) };
+            return (f, kept, End::Interior);
+        }
+        let kept = [r, pt, t_mid + s * (u[3] - t_mid)];
+        (z.forces(&kept), kept, End::Boundary)
+    }
+
+    /// The thrust all working rotors give at `F_max`.
+    fn capacity(&self) -> f32 {
+        (0..6)
+            .map(|i| {
+                if self.eff[i] > 0.0 {
+                    self.eff[i] * self.f_max
+                } else {
+                    0.0
+                }
+            })
+            .sum()
+    }
+
+    /// The forces of least and of greatest yaw with roll, pitch and thrust `kept` (the
+    /// vertices of [`Self::yaw_extremes`]), `base` (a reachable point) standing in where it
+    /// reaches further or an extreme is missing.
+    fn yaw_ends(&self, kept: &[f32; 3], base: &[f32; 6]) -> ([f32; 6], [f32; 6]) {
+        let (mut f_lo, mut f_hi) = self.yaw_extremes(kept).unwrap_or((*base, *base));
+        let y_base = self.row(2, base);
+        if y_base < self.row(2, &f_lo) {
+            f_lo = *base;
+        }
+        if y_base > self.row(2, &f_hi) {
+            f_hi = *base;
+        }
+        (f_lo, f_hi)
+    }
+
+    /// The yaw fallback (module doc, 4): the redistribution found no bounded solution for
+    /// yaw `y` although one exists: the point with that yaw of the segment between the two
+    /// yaw extremes `f_lo`, `f_hi` (the feasible set is convex).
+    fn yaw_segment(&self, f_lo: &[f32; 6], f_hi: &[f32; 6], y: f32) -> [f32; 6] {
+        let (y_lo, y_hi) = (self.row(2, f_lo), self.row(2, f_hi));
+        let y = clamp(y, y_lo, y_hi);
+        let s = if y_hi > y_lo {
+            (y - y_lo) / (y_hi - y_lo)
+        } else {
+            0.0
+        };
+        core::array::from_fn(|i| clamp(f_lo[i] + s * (f_hi[i] - f_lo[i]), 0.0, self.f_max))
+    }
+
+    /// The bisection search (3 x 10 steps): for rotor sets whose zonotopes are not
+    /// full-dimensional, and the reference the exact searches are tested against.
+    fn prioritized_bisection(&self, u: &[f32; 4]) -> [f32; 6] {
+        let mut g1 = GramCache::new();
         // Phase 1: roll, pitch, thrust.
         let (mut base, exact) = self.rpi(&G1, &[u[0], u[1], u[3]], &mut g1);
         let mut kept = [u[0], u[1], u[3]];
         if !exact {
-            let cap: f32 = (0..6)
-                .map(|i| {
-                    if self.eff[i] > 0.0 {
-                        self.eff[i] * self.f_max
-                    } else {
-                        0.0
-                    }
-                })
-                .sum();
+            let cap = self.capacity();
             let t_mid = 0.5 * cap;
             // 1a: the largest roll/pitch scale feasible at mid thrust.
             let mut beta = 1.0;
@@ -260,7 +420,13 @@ impl RotorAllocator {
             kept = [r, p, t_mid + lo * (u[3] - t_mid)];
             base = best;
         }
-        // Phase 2: yaw with what is left.
+        self.phase2_lp(u, base, &kept)
+    }
+
+    /// Phase 2 of the bisection search: yaw with what is left, the reachable yaw interval
+    /// from the vertices of its linear programme.
+    fn phase2_lp(&self, u: &[f32; 4], base: [f32; 6], kept: &[f32; 3]) -> [f32; 6] {
+        let mut all = GramCache::new();
         if u[2] == 0.0 && fabsf(self.row(2, &base)) <= YAW_TOL {
             return base;
         }
@@ -268,33 +434,18 @@ impl RotorAllocator {
         if ok {
             return f;
         }
-        // 2b (module doc, 4): the requested yaw is out of reach with roll, pitch and thrust kept (too large, or
-        // of a sign the remaining rotors cannot give): the nearest reachable yaw instead.
-        // `base` is itself a reachable point (the phase-1 solution), so the range holds it.
-        let (mut f_lo, mut f_hi) = self.yaw_extremes(&kept).unwrap_or((base, base));
-        let y_base = self.row(2, &base);
-        if y_base < self.row(2, &f_lo) {
-            f_lo = base;
-        }
-        if y_base > self.row(2, &f_hi) {
-            f_hi = base;
-        }
-        let (y_lo, y_hi) = (self.row(2, &f_lo), self.row(2, &f_hi));
-        let y = clamp(u[2], y_lo, y_hi);
+        // 2b (module doc, 4): the requested yaw is out of reach with roll, pitch and thrust
+        // kept (too large, or of a sign the remaining rotors cannot give): the nearest
+        // reachable yaw instead. `base` is itself a reachable point (the phase-1 solution), so
+        // the range holds it.
+        let (f_lo, f_hi) = self.yaw_ends(kept, &base);
+        let y = clamp(u[2], self.row(2, &f_lo), self.row(2, &f_hi));
         let (f, ok) = self.rpi(&ALL, &[kept[0], kept[1], y, kept[2]], &mut all);
         if ok {
             return f;
         }
-        // The redistribution found no bounded solution for `y` although one exists: the point
-        // of the segment between the two extremes with that yaw (the feasible set is convex).
-        let s = if y_hi > y_lo {
-            (y - y_lo) / (y_hi - y_lo)
-        } else {
-            0.0
-        };
-        core::array::from_fn(|i| clamp(f_lo[i] + s * (f_hi[i] - f_lo[i]), 0.0, self.f_max))
+        self.yaw_segment(&f_lo, &f_hi, y)
     }
-
     /// Row `r` of the forward map (6) with the current effectiveness, applied to `f`.
     fn row(&self, r: usize, f: &[f32; 6]) -> f32 {
         (0..6).map(|i| self.a[r][i] * self.eff[i] * f[i]).sum()
@@ -479,10 +630,18 @@ impl RotorAllocator {
             }
             match worst {
                 None => {
+                    // An elimination that passed its pivot test on a nearly singular Gram
+                    // matrix (fewer free rotors than rows) can give bounded forces that miss the
+                    // target: only a met target counts.
+                    let met = (0..R).all(|k| {
+                        let r = rows[k];
+                        let got: f32 = (0..6).map(|i| self.a[r][i] * self.eff[i] * f[i]).sum();
+                        fabsf(got - target[k]) <= 1e-4 * (1.0 + fabsf(target[k]))
+                    });
                     for v in f.iter_mut() {
                         *v = clamp(*v, 0.0, self.f_max);
                     }
-                    let ok = f.iter().all(|v| v.is_finite());
+                    let ok = met && f.iter().all(|v| v.is_finite());
                     return (f, ok);
                 }
                 Some((i, _, bound)) => fixed[i] = Some(bound),
@@ -500,9 +659,11 @@ impl RotorAllocator {
 }
 
 /// Gram matrices kept per allocation: one per set of free rotors, replaced round-robin when
-/// full (which costs time, never a different result). Measured on the Cortex-M4F's 300
-/// desaturating demands (`allocation_worst`, max instructions): 4 kept 171 k, 8 104 k, 16 93 k,
-/// none 196 k; each 8 entries cost ~0.6 KB of stack.
+/// full (which costs time, never a different result). It pays in the bisection search, whose
+/// trial solves meet the same few sets again and again: measured on the Cortex-M4F's 300
+/// desaturating demands (`allocation_worst`, max instructions, when every allocation used it,
+/// at 3014120): 4 kept 171 k, 8 104 k, 16 93 k, none 196 k; each 8 entries cost ~0.6 KB of
+/// stack. The exact searches redistribute at most once per phase, so they never reuse one.
 const GRAM_CACHE: usize = 8;
 
 /// The `N x N` system in the top-left of `m` after Gaussian elimination with partial pivoting,
@@ -848,9 +1009,8 @@ mod tests {
                 let w = al.forward(&f);
                 let yaw = w[2] + 3.0 * (rng.next() - 0.5);
                 let a = al.allocate(&[w[0], w[1], yaw, w[3]]);
-                // The witness only bounds the yaw when phase 1 kept roll, pitch and thrust (the
-                // redistribution misses a few bounded solutions that exist at the bounds'
-                // corners; that is phase 1's, not this test's, concern).
+                // The witness only bounds the yaw when phase 1 kept roll, pitch and thrust,
+                // which it must (the witness shows they are reachable), checked below.
                 if ![0, 1, 3]
                     .into_iter()
                     .all(|r| close(a.achieved[r], w[r], fabsf(w[r])))
@@ -865,14 +1025,72 @@ mod tests {
                 );
                 assert!(a.forces.iter().all(|&v| (0.0..=15.0).contains(&v)));
             }
-            // Phase 1 keeps roll/pitch/thrust for 1798..2000 of these 2000 near-corner
-            // witnesses (measured); the bound only makes sure most cases are checked.
-            std::println!("rotor {failed:?} out: {checked}/2000 checked");
-            assert!(
-                checked > 1500,
+            // Every witness is reachable, so phase 1 keeps roll/pitch/thrust for all of them
+            // (the bisection search missed up to 202 of 2000 near the bounds' corners, where the
+            // redistribution finds no bounded solution; the ray from the centre does).
+            assert_eq!(
+                checked, 2000,
                 "rotor {failed:?} out: {checked}/2000 checked"
             );
         }
+    }
+
+    /// The exact line searches answer at least as well as the bisection search they replace,
+    /// in priority order: roll/pitch error no larger; with roll/pitch met by both, thrust error
+    /// no larger; with those met by both, yaw error no larger (each within the bisection's
+    /// resolution `2^-10` of its searched range, and rounding).
+    #[test]
+    fn exact_searches_match_or_beat_the_bisection() {
+        let mut rng = Rng(0x000e_8ac7_5ea2_c4e5);
+        let mut better = 0;
+        for e in [
+            [1.0; 6],
+            [0.0, 1.0, 1.0, 1.0, 1.0, 1.0],
+            [1.0, 1.0, 0.0, 1.0, 1.0, 1.0],
+            [1.0, 0.6, 1.0, 1.0, 0.8, 1.0],
+        ] {
+            let mut al = alloc();
+            al.set_effectiveness(e);
+            for _ in 0..4000 {
+                let k = 4.0 * rng.next();
+                let u = [
+                    k * 15.0 * (rng.next() - 0.5),
+                    k * 15.0 * (rng.next() - 0.5),
+                    k * 3.0 * (rng.next() - 0.5),
+                    130.0 * rng.next(),
+                ];
+                let new = al.forward(&al.prioritized(&u));
+                let old = al.forward(&al.prioritized_bisection(&u));
+                let f = al.prioritized(&u);
+                assert!(f.iter().all(|&v| (0.0..=15.0).contains(&v)), "{u:?} {f:?}");
+                for i in 0..6 {
+                    if e[i] == 0.0 {
+                        assert_eq!(f[i], 0.0);
+                    }
+                }
+                let rp = |a: &[f32; 4]| libm::hypotf(a[0] - u[0], a[1] - u[1]);
+                let step = 2.0 * libm::hypotf(u[0], u[1]) / 1024.0 + 1e-3;
+                assert!(
+                    rp(&new) <= rp(&old) + step,
+                    "{e:?} {u:?}: {new:?} vs {old:?}"
+                );
+                if rp(&new) > 1e-3 || rp(&old) > 1e-3 {
+                    better += usize::from(rp(&new) < rp(&old) - 1e-3);
+                    continue;
+                }
+                let t_step = 2.0 * fabsf(u[3] - 45.0) / 1024.0 + 1e-3;
+                let (tn, to) = (fabsf(new[3] - u[3]), fabsf(old[3] - u[3]));
+                assert!(tn <= to + t_step, "{e:?} {u:?}: {new:?} vs {old:?}");
+                if tn > 1e-3 || to > 1e-3 {
+                    better += usize::from(tn < to - 1e-3);
+                    continue;
+                }
+                let (yn, yo) = (fabsf(new[2] - u[2]), fabsf(old[2] - u[2]));
+                assert!(yn <= yo + 2e-3, "{e:?} {u:?}: {new:?} vs {old:?}");
+                better += usize::from(yn < yo - 1e-3);
+            }
+        }
+        std::println!("exact searches better than the bisection in {better}/16000");
     }
 
     #[test]
