@@ -27,7 +27,7 @@
 //!
 //! The searches of 3 and the interval of 4 are exact and need no trial solves: the reachable
 //! `[U1, U2, U4]` and `[U1, U2, U3, U4]` are zonotopes whose 15 and 20 bounding slabs are built
-//! with the effectiveness ([`zonotope`]), so each search is one pass of dot products and one
+//! with the effectiveness (`allocation/zonotope.rs`), so each search is one pass of dot products and one
 //! division per slab, and a point on the boundary of the roll/pitch/thrust set has unique
 //! forces (read off the face; yaw is then fixed). Everything is fixed-size and runs a bounded
 //! number of operations: at most two redistributions (phase 1 and 2, at most 6 rounds each, a
