@@ -39,7 +39,8 @@
 //! **When it applies** (checked exactly on the data, every call; `docs/performance.md` gives
 //! the cost): every `lower_i == c * upper_i` in f32 (bit for bit, as
 //! [`super::RuleBase::firing_scaled`] computes it), `c` in `[2^-20, 1]`, every `upper_i >= 0`,
-//! and `2^-60 <= sum upper < inf`. Otherwise, or when a result is not finite (a non-finite or
+//! `2^-60 <= sum upper < inf`, and no product `upper_i theta_i` of non-zero factors below
+//! the normal range (`2^-126`; it would carry less than 24 bits). Otherwise, or when a result is not finite (a non-finite or
 //! huge consequent), the caller takes the general reducer, which gives the typed error or the
 //! rescaled answer. Non-proportional footprints (uncertain mean or standard deviation) fail the
 //! first condition and always take the general path.
@@ -202,6 +203,9 @@ pub(crate) fn reduce(
         // NaN fails both comparisons; an infinite `u` makes a sum infinite (checked below).
         proportional &= u >= 0.0 && l == c * u;
         let p = u * th;
+        // A product below the normal range (a tiny consequent on a small firing) has lost
+        // bits the bound does not allow for: the general reducer answers then.
+        proportional &= !(p.abs() < f32::MIN_POSITIVE && th != 0.0 && u != 0.0);
         if th < tl {
             l4[0] += p;
             l4[1] += u;
@@ -333,6 +337,27 @@ mod tests {
 
     /// Consequents drifting slowly (as under the adaptive laws) and inputs moving: the warm
     /// start settles most reductions with one ratio pass per end point.
+    /// A tiny consequent on a small firing: the product `u theta` (2.6e-45) is subnormal and
+    /// would put `y_l` at 3.95e-30 instead of the exact 3.645141e-30 (a case proptest found,
+    /// outside the bound by 1e6x). The fast path declines; the general reducer is exact here.
+    #[test]
+    fn subnormal_products_take_the_general_path() {
+        let (theta, up, c) = ([3.645141e-30f32], [7.097387e-16f32], 0.4096f32);
+        let lo = [c * up[0]];
+        assert!(reduce(&theta, &lo, &up, c, &mut WarmStart::new()).is_none());
+        let mut o = crate::fuzzy::DynSortOrder::new();
+        let (mut wl, mut wr) = ([0.0f32; 1], [0.0f32; 1]);
+        let g = TypeReducer::Exact
+            .reduce_slice(&theta, &lo, &up, &mut o, &mut wl, &mut wr)
+            .unwrap();
+        assert_eq!((g.y_l, g.y_r), (theta[0], theta[0]));
+        // A normal product of the same consequent still takes the fast path.
+        let up = [0.5f32];
+        let lo = [c * up[0]];
+        let r = reduce(&theta, &lo, &up, c, &mut WarmStart::new()).unwrap();
+        assert_eq!((r.y_l, r.y_r), (theta[0], theta[0]));
+    }
+
     #[test]
     fn warm_start_needs_one_pass_when_little_changes() {
         let mut w = WarmStart::new();
@@ -412,8 +437,12 @@ mod tests {
             let s: f32 = up.iter().sum();
             let r = reduce(&theta, &lo, &up, c, &mut w);
             let Some(r) = r else {
-                // Declined only for a tiny ratio (a denominator below 2^-60 >= c sum u).
-                prop_assert!(c < C_MIN || (c as f64) * (s as f64) < 2.0 * SUM_MIN as f64);
+                // Declined only for a tiny ratio (a denominator below 2^-60 >= c sum u) or a
+                // product u theta of non-zero factors below the normal range.
+                let subnormal = theta.iter().zip(&up).any(|(&t, &u)| {
+                    t != 0.0 && u != 0.0 && ((t as f64) * (u as f64)).abs() < f32::MIN_POSITIVE as f64
+                });
+                prop_assert!(c < C_MIN || (c as f64) * (s as f64) < 2.0 * SUM_MIN as f64 || subnormal);
                 return Ok(());
             };
             let (bl, br) = brute(&theta, &lo, &up);
