@@ -153,8 +153,17 @@ impl Scheduler {
                 s.name()
             ));
         }
-        let slot = &mut self.slots[index(s)];
-        slot.interval = (hz > 0.0).then(|| Duration::from_secs_f64(1.0 / hz));
+        // A tiny positive rate (e.g. SET_MESSAGE_INTERVAL with interval_us = 3e38) has an
+        // interval no Duration holds: refused, not a panic (found by the `gateway` fuzz target).
+        let interval = if hz > 0.0 {
+            Some(
+                Duration::try_from_secs_f64(1.0 / hz)
+                    .map_err(|_| format!("rate {hz} Hz for {}: interval too long", s.name()))?,
+            )
+        } else {
+            None
+        };
+        self.slots[index(s)].interval = interval;
         Ok(())
     }
 
@@ -251,6 +260,12 @@ mod tests {
         assert!(s.set_interval_us(Stream::Attitude, f32::NAN).is_err());
         assert!(s.set_rate(Stream::Attitude, -3.0).is_err());
         assert!(s.set_rate(Stream::Attitude, 1e9).is_err());
+        // regression (fuzz/gateway): an interval longer than any Duration is refused, the old
+        // rate kept, no panic
+        s.set_interval_us(Stream::Attitude, 100_000.0).unwrap();
+        assert!(s.set_interval_us(Stream::Attitude, f32::MAX).is_err());
+        assert!(s.set_rate(Stream::Attitude, 1e-300).is_err());
+        assert!((s.rate(Stream::Attitude) - 10.0).abs() < 1e-9);
     }
 
     #[test]
