@@ -59,7 +59,10 @@ fuzz_target!(|data: &[u8]| {
             joint_rate: arr(&mut u),
             joint_acceleration: arr(&mut u),
         };
+        // the rotor monitor (issue 10) may declare a rotor failed by itself at the start of a
+        // step: the flag follows the allocator's marks, the caller's and the monitor's
         let cmd = c.step(dt, &m, &r);
+        let marked = c.allocator().has_failed_rotor();
         assert!(cmd.is_finite(), "{v}: non-finite command {cmd:?}");
         assert!(
             cmd.rotor_forces.iter().all(|f| (0.0..=f_max).contains(f)),
@@ -70,7 +73,10 @@ fuzz_target!(|data: &[u8]| {
         assert_eq!(s.contains(Status::INVALID_DT), !(dt.is_finite() && dt > 0.0));
         assert_eq!(s.contains(Status::INVALID_MEASUREMENT), !m.is_finite());
         assert_eq!(s.contains(Status::INVALID_REFERENCE), !r.is_finite());
-        assert_eq!(s.contains(Status::ROTOR_FAILED), failed);
+        assert_eq!(s.contains(Status::ROTOR_FAILED), marked);
+        if failed {
+            assert!(marked, "{v}: a rotor the caller marked failed is not flagged");
+        }
     }
     c.set_rotor_effectiveness([1.0; 6]);
     let m = Measurement {
