@@ -54,18 +54,25 @@ cargo build --workspace --profile ci --bins
 export MMUAV_BIN_DIR="$root/target/ci"
 "$venv/bin/python" -m pytest tests/python -q
 
-step "Fuzz targets: ${MMUAV_FUZZ_SECONDS:-15} s of each (cargo-fuzz + libFuzzer; stable with RUSTC_BOOTSTRAP=1)"
+step "Fuzz targets: seeded short runs, at most ${MMUAV_FUZZ_SECONDS:-15} s of each (cargo-fuzz + libFuzzer; stable with RUSTC_BOOTSTRAP=1)"
+# A fixed libFuzzer seed (MMUAV_FUZZ_SEED) and a fixed run count per target make the test
+# command's fuzz step repeatable: the same inputs on every machine. Exploration (random seeds,
+# long runs) is the documented long-run command in docs/reliability.md; open findings wait in
+# fuzz/findings/ until fixed.
 # fuzz/ is outside the workspace; its targets, seeds and the long runs are in docs/reliability.md.
 command -v cargo-fuzz >/dev/null 2>&1 || cargo install cargo-fuzz --locked
 (
     cd fuzz
     export RUSTC_BOOTSTRAP=1
     cargo fuzz build -O
-    for t in step gateway scenario_toml json_lines; do
+    for spec in step:30000 gateway:10000 scenario_toml:15000 json_lines:300000; do
+        t=${spec%%:*}
+        runs=${spec#*:}
         mkdir -p "corpus/$t"
         seeds="seeds/$t"
         [ "$t" = scenario_toml ] && seeds=../scenarios
         cargo fuzz run -O "$t" "corpus/$t" "$seeds" -- \
+            -seed="${MMUAV_FUZZ_SEED:-1}" -runs="$runs" \
             -max_total_time="${MMUAV_FUZZ_SECONDS:-15}" -timeout=10 -rss_limit_mb=2048 -print_final_stats=1
     done
 )
