@@ -290,6 +290,11 @@ impl Controller {
         // The arm observer's input of the last step: huge-but-finite garbage left there would
         // overflow the restarted observer again on the next step (core/tests/hostile_input.rs).
         self.tau_prev = [0.0; 2];
+        // The rotor monitor's residual observer and hover-feasibility timer sit on the same
+        // overflowed inputs: they restart too (decisions already applied stay; fuzz/step found
+        // the monitor's state left at ~1e36 and HOVER_INFEASIBLE raised for ever after), and
+        // the monitor holds off while the restarted loop settles.
+        self.ft.restart();
     }
 
     fn log_transitions(&mut self, now: Status) {

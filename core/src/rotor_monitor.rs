@@ -224,6 +224,19 @@ impl RotorMonitor {
         };
     }
 
+    /// Restart after the controller's numeric-fault recovery: the residual observer, the lag
+    /// and the baseline start again from the next step, the decisions taken stay (one rotor
+    /// out stays the last decision), and no new decision is taken for [`HOLD_OFF_S`]. The
+    /// loop that just restarted (observers and filters from zero) asks for transient torques
+    /// that its restarted residual would read as a lost rotor; the same settling time as after
+    /// a decision covers that.
+    pub fn restart(&mut self) {
+        let last = self.last;
+        self.reset();
+        self.last = last;
+        self.hold_until = HOLD_OFF_S;
+    }
+
     /// Start of a step: the residual at the measured channel velocities `v` (`phi_dot,
     /// theta_dot, psi_dot, z_dot`) against the input `g` gains of the nominal model, and a
     /// decision when one is due. `alloc` gives the columns `a_i e_i` in use. Returns a new
@@ -594,5 +607,39 @@ mod tests {
         }
         // it still sees it
         assert_eq!(rig.mon.reading().best.map(|b| b.0), Some(0));
+    }
+    /// After a restart the monitor holds off for `HOLD_OFF_S` (a rotor stopped at once is
+    /// found only after it), and after a failure decision a restart keeps that decision (no
+    /// second rotor is declared).
+    #[test]
+    fn a_restart_holds_off_and_keeps_the_decisions() {
+        let dt = 1e-3;
+        let mut rig = Rig::new();
+        let cmd = hover(&rig.p);
+        for _ in 0..500 {
+            rig.step(dt, &cmd, &cmd, [0.0; 4]);
+        }
+        rig.mon.restart();
+        let mut actual = cmd;
+        actual[1] = 0.0;
+        let mut found = None;
+        for k in 0..1000 {
+            if let Some(d) = rig.step(dt, &cmd, &actual, [0.0; 4]) {
+                found = Some((k, d));
+                break;
+            }
+        }
+        let (k, d) = found.expect("found after the hold-off");
+        assert_eq!(d.rotor, 1);
+        let t = (k + 1) as f32 * dt;
+        assert!(t >= HOLD_OFF_S, "decided {t} s after a restart");
+        // the failure stays the last decision across a restart: rotor 4 stopping too is not
+        // declared
+        rig.mon.restart();
+        assert_eq!(rig.mon.last_detection().map(|d| d.rotor), Some(1));
+        actual[4] = 0.0;
+        for _ in 0..2000 {
+            assert_eq!(rig.step(dt, &cmd, &actual, [0.0; 4]), None);
+        }
     }
 }

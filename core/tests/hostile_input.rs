@@ -187,11 +187,16 @@ fn a_million_hostile_steps_never_break_the_controller() {
                     !r.is_finite(),
                     "{at}: {r:?}: {s}"
                 );
+                // the rotor monitor may declare a rotor failed by itself: the flag follows the
+                // allocator's marks (the caller's and the monitor's); a caller's mark is flagged
                 assert_eq!(
                     s.contains(Status::ROTOR_FAILED),
-                    failed(&eff),
+                    c.allocator().has_failed_rotor(),
                     "{at}: {eff:?}: {s}"
                 );
+                if failed(&eff) {
+                    assert!(s.contains(Status::ROTOR_FAILED), "{at}: {eff:?}: {s}");
+                }
                 for (j, flag) in [
                     Status::INVALID_DT,
                     Status::INVALID_MEASUREMENT,

@@ -72,6 +72,14 @@ impl FaultTolerance {
         self.infeasible = false;
         self.timer = 0.0;
     }
+
+    /// After a numeric fault: the dynamic state restarts (the monitor holds off while the
+    /// restarted loop settles, [`RotorMonitor::restart`]); decisions already applied stay.
+    pub(super) fn restart(&mut self) {
+        self.monitor.restart();
+        self.infeasible = false;
+        self.timer = 0.0;
+    }
 }
 
 /// `x` rounded to an integer for a log message (integers only: float formatting would link
