@@ -2,7 +2,8 @@
 //! each step's `dt`, measurement, reference and (now and then) rotor effectiveness, every f32
 //! either a raw bit pattern (NaN payloads, subnormals, infinities, anything) or a plausible value.
 //! Checked: no panic, every command finite, rotor forces in [0, F_max], the input flags right,
-//! and a sane step afterwards is accepted.
+//! and sane steps afterwards are accepted (at most one numeric fault among them, which restarts
+//! the state the garbage left).
 #![no_main]
 
 use arbitrary::Unstructured;
@@ -87,13 +88,17 @@ fuzz_target!(|data: &[u8]| {
         position: [0.0, 0.0, 2.0],
         ..Reference::default()
     };
-    for k in 0..3 {
+    // Recovery: a state grown huge by the garbage may overflow once more (it is then
+    // restarted); after that numeric fault, none again.
+    let mut faults = 0;
+    for k in 0..8 {
         let cmd = c.step(0.001, &m, &r);
         assert!(cmd.is_finite());
         let input = Status::INVALID_DT.0 | Status::INVALID_MEASUREMENT.0 | Status::INVALID_REFERENCE.0;
         assert_eq!(cmd.status.0 & input, 0, "{v}: {}", cmd.status);
-        if k == 2 {
-            assert!(!cmd.status.contains(Status::NUMERIC_FAULT), "{v}: {}", cmd.status);
+        if cmd.status.contains(Status::NUMERIC_FAULT) {
+            faults += 1;
+            assert!(faults <= 1, "{v}: a second numeric fault at sane step {k}");
         }
     }
 });
