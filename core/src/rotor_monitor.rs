@@ -158,8 +158,22 @@ impl RotorMonitor {
     /// A monitor for the vehicle `p` with settings `cfg`.
     pub fn new(p: &PhysicalParams, cfg: &RotorMonitorConfig) -> RotorMonitor {
         let l2 = p.l * p.l;
+        RotorMonitor::fresh(
+            *cfg,
+            [
+                1.0 / (3.0 * l2),
+                1.0 / (3.0 * l2),
+                1.0 / (6.0 * p.c_v * p.c_v),
+                1.0 / 6.0,
+            ],
+            0.25 * p.total_mass() * p.g / 6.0,
+        )
+    }
+
+    /// The state at the start, for settings `cfg`, metric rows `w` and `delta_min`.
+    fn fresh(cfg: RotorMonitorConfig, w: [f32; 4], delta_min: f32) -> RotorMonitor {
         RotorMonitor {
-            cfg: *cfg,
+            cfg,
             obs: DisturbanceObserver::new(),
             f_bar: [0.0; 6],
             f_now: [0.0; 6],
@@ -171,13 +185,8 @@ impl RotorMonitor {
             hold_until: 0.0,
             last: None,
             reading: MonitorReading::default(),
-            w: [
-                1.0 / (3.0 * l2),
-                1.0 / (3.0 * l2),
-                1.0 / (6.0 * p.c_v * p.c_v),
-                1.0 / 6.0,
-            ],
-            delta_min: 0.25 * p.total_mass() * p.g / 6.0,
+            w,
+            delta_min,
         }
     }
 
@@ -208,20 +217,7 @@ impl RotorMonitor {
 
     /// Back to the start (decisions forgotten).
     pub fn reset(&mut self) {
-        *self = RotorMonitor {
-            obs: DisturbanceObserver::new(),
-            f_bar: [0.0; 6],
-            f_now: [0.0; 6],
-            delta_prev: [[0.0; 6]; 2],
-            baseline: [0.0; 4],
-            started: false,
-            clock: 0.0,
-            candidate: None,
-            hold_until: 0.0,
-            last: None,
-            reading: MonitorReading::default(),
-            ..*self
-        };
+        *self = RotorMonitor::fresh(self.cfg, self.w, self.delta_min);
     }
 
     /// Restart after the controller's numeric-fault recovery: the residual observer, the lag
