@@ -116,21 +116,8 @@ pub(super) fn chattering_figure(s: &Summary, ctx: &Context) -> Option<Chattering
         let Some(ch) = &c.chattering else { continue };
         let pick =
             |m: &BTreeMap<String, f64>| GROUPS.map(|g| m.get(g).copied().unwrap_or(f64::NAN));
-        let color = ctx
-            .runs
-            .iter()
-            .position(|r| &r.controller == *name)
-            .map_or_else(|| controller_color(name, i), |j| ctx.color(j));
-        legend.push(LegendItem {
-            label: if c.diverged {
-                format!("{name} (diverged)")
-            } else {
-                name.to_string()
-            },
-            color,
-            dash: Dash::Solid,
-            run: None,
-        });
+        let (color, entry) = ctx.summary_entry(name, i, c.diverged);
+        legend.push(entry);
         series.push((
             color,
             c.diverged,

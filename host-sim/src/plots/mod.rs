@@ -515,6 +515,28 @@ impl Context<'_> {
         controller_color(&self.runs[i].controller, i)
     }
 
+    /// Colour and legend entry of controller `name`, the `i`-th of a summary: the colour of
+    /// its run when one is plotted, its own otherwise; "(diverged)" in the label when it did.
+    fn summary_entry(&self, name: &str, i: usize, diverged: bool) -> (RGBColor, LegendItem) {
+        let color = self
+            .runs
+            .iter()
+            .position(|r| r.controller == name)
+            .map_or_else(|| controller_color(name, i), |j| self.color(j));
+        let label = if diverged {
+            format!("{name} (diverged)")
+        } else {
+            name.to_string()
+        };
+        let item = LegendItem {
+            label,
+            color,
+            dash: Dash::Solid,
+            run: None,
+        };
+        (color, item)
+    }
+
     /// `("fig16_position_yaw", "Fig. 16")` for offset 0 of Scenario 2.
     fn name(&self, offset: u32, stem: &str) -> (String, String) {
         match self.scenario {
@@ -1092,20 +1114,8 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
                     values[k][a] = m.get(*axis).copied().flatten();
                 }
             }
-            let color = runs
-                .iter()
-                .position(|r| &r.controller == *name)
-                .map_or_else(|| controller_color(name, i), |j| ctx.color(j));
-            legend.push(LegendItem {
-                label: if c.diverged {
-                    format!("{name} (diverged)")
-                } else {
-                    name.to_string()
-                },
-                color,
-                dash: Dash::Solid,
-                run: None,
-            });
+            let (color, entry) = ctx.summary_entry(name, i, c.diverged);
+            legend.push(entry);
             series.push(BarSeries {
                 color,
                 diverged: c.diverged,
