@@ -593,6 +593,10 @@ mod tests {
         }
     }
 
+    fn item_msg(it: &MISSION_ITEM_INT_DATA) -> MavMessage {
+        MavMessage::MISSION_ITEM_INT(it.clone())
+    }
+
     fn count(n: u16) -> MavMessage {
         MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
             count: n,
@@ -654,7 +658,7 @@ mod tests {
         let mut out = g.send(gw, v, count(items.len() as u16));
         for it in items {
             assert_eq!(requests(&out), vec![it.seq], "{out:?}");
-            out = g.send(gw, v, MavMessage::MISSION_ITEM_INT(it.clone()));
+            out = g.send(gw, v, item_msg(it));
         }
         out
     }
@@ -752,30 +756,14 @@ mod tests {
         // A gap: item 2 when 1 was asked for.
         let out = g.send(&mut gw, &mut v, count(3));
         assert_eq!(requests(&out), vec![0]);
-        g.send(
-            &mut gw,
-            &mut v,
-            MavMessage::MISSION_ITEM_INT(items[0].clone()),
-        );
-        let out = g.send(
-            &mut gw,
-            &mut v,
-            MavMessage::MISSION_ITEM_INT(items[2].clone()),
-        );
+        g.send(&mut gw, &mut v, item_msg(&items[0]));
+        let out = g.send(&mut gw, &mut v, item_msg(&items[2]));
         assert_eq!(mission_acks(&out), vec![MAV_MISSION_INVALID_SEQUENCE]);
         assert!(texts(&out)[0].contains("expecting 1"), "{:?}", texts(&out));
         // A repeat of the item just sent gets the request again (not a refusal).
         g.send(&mut gw, &mut v, count(2));
-        g.send(
-            &mut gw,
-            &mut v,
-            MavMessage::MISSION_ITEM_INT(items[0].clone()),
-        );
-        let out = g.send(
-            &mut gw,
-            &mut v,
-            MavMessage::MISSION_ITEM_INT(items[0].clone()),
-        );
+        g.send(&mut gw, &mut v, item_msg(&items[0]));
+        let out = g.send(&mut gw, &mut v, item_msg(&items[0]));
         assert_eq!((requests(&out), mission_acks(&out)), (vec![1], vec![]));
         // Unsupported command, bad latitude, altitude out of the envelope.
         let nan = f32::NAN;
@@ -863,11 +851,7 @@ mod tests {
         upload(&mut g, &mut gw, &mut v, &items[..2]);
         assert_eq!(gw.missions.exec.items().len(), 2);
         g.send(&mut gw, &mut v, count(5));
-        g.send(
-            &mut gw,
-            &mut v,
-            MavMessage::MISSION_ITEM_INT(items[0].clone()),
-        );
+        g.send(&mut gw, &mut v, item_msg(&items[0]));
         let (mut re, mut acks) = (Vec::new(), Vec::new());
         for ms in (0..5000).step_by(50) {
             let out = g.decode(gw.poll(&mut v, Duration::from_millis(ms)));
@@ -881,19 +865,11 @@ mod tests {
         );
         assert_eq!(gw.missions.exec.items().len(), 2);
         // The late item is not taken into a new mission.
-        g.send(
-            &mut gw,
-            &mut v,
-            MavMessage::MISSION_ITEM_INT(items[1].clone()),
-        );
+        g.send(&mut gw, &mut v, item_msg(&items[1]));
         assert_eq!(gw.missions.exec.items().len(), 2);
         // The client cancels an upload half way with a MISSION_ACK: no more requests.
         g.send(&mut gw, &mut v, count(5));
-        g.send(
-            &mut gw,
-            &mut v,
-            MavMessage::MISSION_ITEM_INT(items[0].clone()),
-        );
+        g.send(&mut gw, &mut v, item_msg(&items[0]));
         let out = g.send(
             &mut gw,
             &mut v,
