@@ -286,10 +286,50 @@ impl Default for ModelSwitches {
     }
 }
 
+/// `sin` and `cos` of the arm's three angles `q1`, `q2`, `q1 + q2`, computed once per
+/// derivative: (7)-(14) all use them (19 calls of `f64` trigonometry per evaluation before,
+/// 6 `sin_cos` now, the same values bit for bit).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArmTrig {
+    /// `sin q1`.
+    pub s1: f64,
+    /// `cos q1`.
+    pub c1: f64,
+    /// `sin q2`.
+    pub s2: f64,
+    /// `cos q2`.
+    pub c2: f64,
+    /// `sin(q1 + q2)`.
+    pub s12: f64,
+    /// `cos(q1 + q2)`.
+    pub c12: f64,
+}
+
+impl ArmTrig {
+    /// The trigonometry of the joint angles `q`.
+    pub fn new(q: &[f64; 2]) -> ArmTrig {
+        let (s1, c1) = q[0].sin_cos();
+        let (s2, c2) = q[1].sin_cos();
+        let (s12, c12) = (q[0] + q[1]).sin_cos();
+        ArmTrig {
+            s1,
+            c1,
+            s2,
+            c2,
+            s12,
+            c12,
+        }
+    }
+}
+
 /// The arm's inertia matrix `M(q)` (8), corrected (paper-notes 4).
 pub fn arm_inertia(p: &PlantParams, q: &[f64; 2]) -> [[f64; 2]; 2] {
+    arm_inertia_of(p, &ArmTrig::new(q))
+}
+
+fn arm_inertia_of(p: &PlantParams, t: &ArmTrig) -> [[f64; 2]; 2] {
     let (lc1, lc2) = (p.l1 / 2.0, p.l2 / 2.0);
-    let c2 = q[1].cos();
+    let c2 = t.c2;
     let m11 =
         p.m1 * lc1 * lc1 + p.m2 * (p.l1 * p.l1 + lc2 * lc2 + 2.0 * p.l1 * lc2 * c2) + p.i1 + p.i2;
     let m12 = p.m2 * (lc2 * lc2 + p.l1 * lc2 * c2) + p.i2;
@@ -299,16 +339,24 @@ pub fn arm_inertia(p: &PlantParams, q: &[f64; 2]) -> [[f64; 2]; 2] {
 
 /// The arm's Coriolis/centrifugal matrix `C(q, q_dot)` (9), corrected (paper-notes 5).
 pub fn arm_coriolis(p: &PlantParams, q: &[f64; 2], qd: &[f64; 2]) -> [[f64; 2]; 2] {
-    let h = p.m2 * p.l1 * (p.l2 / 2.0) * q[1].sin();
+    arm_coriolis_of(p, &ArmTrig::new(q), qd)
+}
+
+fn arm_coriolis_of(p: &PlantParams, t: &ArmTrig, qd: &[f64; 2]) -> [[f64; 2]; 2] {
+    let h = p.m2 * p.l1 * (p.l2 / 2.0) * t.s2;
     [[-h * qd[1], -h * (qd[0] + qd[1])], [h * qd[0], 0.0]]
 }
 
 /// The arm's gravity vector `G(q)` (10), corrected (paper-notes 6).
 pub fn arm_gravity(p: &PlantParams, q: &[f64; 2]) -> [f64; 2] {
+    arm_gravity_of(p, &ArmTrig::new(q))
+}
+
+fn arm_gravity_of(p: &PlantParams, t: &ArmTrig) -> [f64; 2] {
     let (lc1, lc2) = (p.l1 / 2.0, p.l2 / 2.0);
-    let c12 = (q[0] + q[1]).cos();
+    let c12 = t.c12;
     [
-        (p.m1 * lc1 + p.m2 * p.l1) * p.g * q[0].cos() + p.m2 * lc2 * p.g * c12,
+        (p.m1 * lc1 + p.m2 * p.l1) * p.g * t.c1 + p.m2 * lc2 * p.g * c12,
         p.m2 * lc2 * p.g * c12,
     ]
 }
@@ -339,8 +387,11 @@ pub fn arm_kinetic_energy(p: &PlantParams, q: &[f64; 2], qd: &[f64; 2]) -> f64 {
 /// printed cubes and link 2 at its absolute angle `q1 + q2` (the moment of inertia of a rod at
 /// angle `q` about the body axis is `m l^2 sin^2(q) / 3`; a cube could make it negative).
 pub fn vehicle_inertia(p: &PlantParams, q: &[f64; 2]) -> [f64; 3] {
-    let (s1, c1) = q[0].sin_cos();
-    let (s12, c12) = (q[0] + q[1]).sin_cos();
+    vehicle_inertia_of(p, &ArmTrig::new(q))
+}
+
+fn vehicle_inertia_of(p: &PlantParams, t: &ArmTrig) -> [f64; 3] {
+    let (s1, c1, s12, c12) = (t.s1, t.c1, t.s12, t.c12);
     let a1 = p.m1 * p.l1 * p.l1 / 3.0;
     let a2 = p.m2 * p.l2 * p.l2 / 3.0;
     let b = p.m2 * p.l1 * p.l1;
@@ -353,16 +404,20 @@ pub fn vehicle_inertia(p: &PlantParams, q: &[f64; 2]) -> [f64; 3] {
 
 /// Reaction torque of the arm on the vehicle `tau_r` (12), with `cos(q1 + q2)` (paper-notes 7).
 pub fn reaction_torque(p: &PlantParams, q: &[f64; 2], tau: &[f64; 2]) -> f64 {
-    tau[0]
-        + p.m2 * p.g * (p.l1 / 2.0) * q[0].cos()
-        + p.m2 * p.g * (p.l2 / 2.0) * (q[0] + q[1]).cos()
-        + tau[1]
+    reaction_torque_of(p, &ArmTrig::new(q), tau)
+}
+
+fn reaction_torque_of(p: &PlantParams, t: &ArmTrig, tau: &[f64; 2]) -> f64 {
+    tau[0] + p.m2 * p.g * (p.l1 / 2.0) * t.c1 + p.m2 * p.g * (p.l2 / 2.0) * t.c12 + tau[1]
 }
 
 /// Vertical displacement of the centre of mass `C_z` (14), with `sin(q1 + q2)` (paper-notes 7).
 pub fn com_offset_z(p: &PlantParams, q: &[f64; 2]) -> f64 {
-    (p.l1 * q[0].sin() * (p.m1 / 2.0 + p.m2) + p.m2 * (p.l2 / 2.0) * (q[0] + q[1]).sin())
-        / p.total_mass()
+    com_offset_z_of(p, &ArmTrig::new(q))
+}
+
+fn com_offset_z_of(p: &PlantParams, t: &ArmTrig) -> f64 {
+    (p.l1 * t.s1 * (p.m1 / 2.0 + p.m2) + p.m2 * (p.l2 / 2.0) * t.s12) / p.total_mass()
 }
 
 /// The forward rotor map (6): six rotor forces (N) to `U1..U4`.
@@ -397,10 +452,20 @@ pub fn arm_acceleration(
     qd: &[f64; 2],
     tau: &[f64; 2],
 ) -> [f64; 2] {
-    let m = arm_inertia(p, q);
-    let c = arm_coriolis(p, q, qd);
+    arm_acceleration_of(p, sw, &ArmTrig::new(q), qd, tau)
+}
+
+fn arm_acceleration_of(
+    p: &PlantParams,
+    sw: &ModelSwitches,
+    t: &ArmTrig,
+    qd: &[f64; 2],
+    tau: &[f64; 2],
+) -> [f64; 2] {
+    let m = arm_inertia_of(p, t);
+    let c = arm_coriolis_of(p, t, qd);
     let g = if sw.gravity {
-        arm_gravity(p, q)
+        arm_gravity_of(p, t)
     } else {
         [0.0; 2]
     };
@@ -429,26 +494,27 @@ pub fn derivative(
 ) -> PlantState {
     let [phi, theta, psi] = s.attitude;
     let [phid, thetad, psid] = s.attitude_rate;
-    let [ixx, iyy, izz] = vehicle_inertia(p, &s.joint);
+    let trig = ArmTrig::new(&s.joint);
+    let [ixx, iyy, izz] = vehicle_inertia_of(p, &trig);
     let g = if sw.gravity { p.g } else { 0.0 };
     let mt = p.total_mass();
-    let tau_r = reaction_torque(p, &s.joint, &u.tau);
-    let cz = com_offset_z(p, &s.joint);
+    let tau_r = reaction_torque_of(p, &trig, &u.tau);
+    let cz = com_offset_z_of(p, &trig);
+    let (sphi, cphi) = phi.sin_cos();
+    let (sth, cth) = theta.sin_cos();
+    let (spsi, cpsi) = psi.sin_cos();
 
     let phi_dd = (iyy - izz) / ixx * thetad * psid - u.u[0] / ixx + d[0];
-    let theta_dd = (izz - ixx) / iyy * phid * psid + g * (p.m1 + p.m2) * cz * theta.sin() / iyy
+    let theta_dd = (izz - ixx) / iyy * phid * psid + g * (p.m1 + p.m2) * cz * sth / iyy
         - (u.u[1] - tau_r) / iyy
         + d[1];
     let psi_dd =
         (ixx - iyy) / izz * phid * thetad - u.u[2] / izz + yaw_damping_torque(p, psid) / izz + d[2];
-    let (sphi, cphi) = phi.sin_cos();
-    let (sth, cth) = theta.sin_cos();
-    let (spsi, cpsi) = psi.sin_cos();
     let a = u.u[3] / mt;
     let mut z_dd = cth * cphi * a - g + d[3];
     let mut x_dd = (spsi * sphi + cpsi * sth * cphi) * a + d[4];
     let mut y_dd = (spsi * sth * cphi - cpsi * sphi) * a + d[5];
-    let qa = arm_acceleration(p, sw, &s.joint, &s.joint_rate, &u.tau);
+    let qa = arm_acceleration_of(p, sw, &trig, &s.joint_rate, &u.tau);
     let q_dd = [qa[0] + d[6], qa[1] + d[7]];
 
     let mut att_dd = [phi_dd, theta_dd, psi_dd];
