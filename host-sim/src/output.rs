@@ -118,7 +118,7 @@ pub enum OutputError {
 /// Writes `timeseries.csv`.
 #[derive(Debug)]
 pub struct TimeseriesWriter {
-    w: csv::Writer<BufWriter<File>>,
+    w: Csv,
     path: String,
 }
 
@@ -139,41 +139,41 @@ impl TimeseriesWriter {
         Ok(Self { w, path: p })
     }
 
-    /// One row.
+    /// One row. Numbers are written in the shortest form that reads back to the same value
+    /// (`ryu`; the core's `f32` quantities as `f32`, the plant's as `f64`): exact, and about
+    /// ten times cheaper than `fmt`'s fixed-precision exponent form `{:.9e}` used before (14 %
+    /// of a run's time, docs/performance.md).
     pub fn write(&mut self, r: &StepRecord) -> Result<(), OutputError> {
-        let s = &r.state;
-        let c = &r.command;
-        let rf = &r.reference;
-        let mut row: Vec<String> = Vec::with_capacity(64);
-        let mut push = |v: f64| row.push(format!("{v:.9e}"));
-        push(r.t);
-        s.position.iter().for_each(|&v| push(v));
-        s.attitude.iter().for_each(|&v| push(v));
-        rf.position.iter().for_each(|a| push(a.v));
-        push(rf.yaw.v);
-        c.attitude_ref.iter().for_each(|&v| push(v as f64));
-        s.joint.iter().for_each(|&v| push(v));
-        rf.joint.iter().for_each(|a| push(a.v));
-        s.velocity.iter().for_each(|&v| push(v));
-        s.attitude_rate.iter().for_each(|&v| push(v));
-        s.joint_rate.iter().for_each(|&v| push(v));
-        c.u.iter().for_each(|&v| push(v as f64));
-        c.u_virtual.iter().for_each(|&v| push(v as f64));
-        c.tau.iter().for_each(|&v| push(v as f64));
-        r.rotor_forces.iter().for_each(|&v| push(v));
-        c.diag.sliding.iter().for_each(|&v| push(v as f64));
-        c.diag
-            .disturbance_estimate
-            .iter()
-            .for_each(|&v| push(v as f64));
-        r.disturbance.iter().for_each(|&v| push(v));
-        row.push(c.status.0.to_string());
-        self.w
-            .write_record(&row)
-            .map_err(|source| OutputError::Csv {
-                path: self.path.clone(),
-                source,
-            })
+        self.write_row(r).map_err(|source| OutputError::Csv {
+            path: self.path.clone(),
+            source,
+        })
+    }
+
+    fn write_row(&mut self, r: &StepRecord) -> csv::Result<()> {
+        let (s, c, rf) = (&r.state, &r.command, &r.reference);
+        let w = &mut self.w;
+        let mut b = ryu::Buffer::new();
+        put_f64(w, &mut b, &[r.t])?;
+        put_f64(w, &mut b, &s.position)?;
+        put_f64(w, &mut b, &s.attitude)?;
+        put_f64(w, &mut b, &rf.position.map(|a| a.v))?;
+        put_f64(w, &mut b, &[rf.yaw.v])?;
+        put_f32(w, &mut b, &c.attitude_ref)?;
+        put_f64(w, &mut b, &s.joint)?;
+        put_f64(w, &mut b, &rf.joint.map(|a| a.v))?;
+        put_f64(w, &mut b, &s.velocity)?;
+        put_f64(w, &mut b, &s.attitude_rate)?;
+        put_f64(w, &mut b, &s.joint_rate)?;
+        put_f32(w, &mut b, &c.u)?;
+        put_f32(w, &mut b, &c.u_virtual)?;
+        put_f32(w, &mut b, &c.tau)?;
+        put_f64(w, &mut b, &r.rotor_forces)?;
+        put_f32(w, &mut b, &c.diag.sliding)?;
+        put_f32(w, &mut b, &c.diag.disturbance_estimate)?;
+        put_f64(w, &mut b, &r.disturbance)?;
+        w.write_field(c.status.0.to_string())?;
+        w.write_record(None::<&[u8]>)
     }
 
     /// Flush to disk.
@@ -183,6 +183,16 @@ impl TimeseriesWriter {
             source,
         })
     }
+}
+
+type Csv = csv::Writer<BufWriter<File>>;
+
+fn put_f64(w: &mut Csv, b: &mut ryu::Buffer, vs: &[f64]) -> csv::Result<()> {
+    vs.iter().try_for_each(|&v| w.write_field(b.format(v)))
+}
+
+fn put_f32(w: &mut Csv, b: &mut ryu::Buffer, vs: &[f32]) -> csv::Result<()> {
+    vs.iter().try_for_each(|&v| w.write_field(b.format(v)))
 }
 
 /// Write `events.csv`.
