@@ -7,6 +7,8 @@
 //! commanded (`Command::u`), `u5, u6` its virtual controls, `tau1, tau2` the commanded joint
 //! torques; `f1..f6` the rotor forces really produced (after rotor faults and limits); `s_*` the
 //! sliding variables, `dhat_*` the observer's estimates, `d_*` the true disturbances (103);
+//! `ghat_1..ghat_6` the input gains the laws divide by (`g_hat_m` of (64) for the fuzzy
+//! variants, the nominal `g_m` for the others; channels `phi, theta, psi, z, x, y`);
 //! `status` the core's status bits. Angles rad, forces N, torques N m.
 
 use crate::metrics::Summary;
@@ -16,7 +18,7 @@ use std::io::{BufWriter, Write};
 use std::path::Path;
 
 /// Header of `timeseries.csv`.
-pub const TIMESERIES_HEADER: [&str; 64] = [
+pub const TIMESERIES_HEADER: [&str; 70] = [
     "t",
     "x",
     "y",
@@ -80,6 +82,12 @@ pub const TIMESERIES_HEADER: [&str; 64] = [
     "d_6",
     "d_71",
     "d_72",
+    "ghat_1",
+    "ghat_2",
+    "ghat_3",
+    "ghat_4",
+    "ghat_5",
+    "ghat_6",
     "status",
 ];
 
@@ -172,6 +180,7 @@ impl TimeseriesWriter {
         put_f32(w, &mut b, &c.diag.sliding)?;
         put_f32(w, &mut b, &c.diag.disturbance_estimate)?;
         put_f64(w, &mut b, &r.disturbance)?;
+        put_f32(w, &mut b, &c.diag.g_hat)?;
         w.write_field(c.status.0.to_string())?;
         w.write_record(None::<&[u8]>)
     }

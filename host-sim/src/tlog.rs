@@ -219,7 +219,7 @@ mod tests {
         // A bad cell is named.
         std::fs::write(
             dir.join("timeseries.csv"),
-            cols.join(",") + "\n" + &"x,".repeat(63) + "0\n",
+            cols.join(",") + "\n" + &"x,".repeat(cols.len() - 1) + "0\n",
         )
         .unwrap();
         let e = write_run(&dir).unwrap_err();
