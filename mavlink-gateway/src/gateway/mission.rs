@@ -13,7 +13,9 @@
 //!   (MAV_MISSION_DENIED): the mission being flown is never changed under it.
 //! - Mission mode (PX4 AUTO.MISSION) and MAV_CMD_MISSION_START fly it; LOITER pauses it,
 //!   mission mode resumes; RTL (mode or MAV_CMD_NAV_RETURN_TO_LAUNCH) returns from anywhere.
-//! - A rotor that fails (off or stuck) during a mission or return: the vehicle lands where it is.
+//! - A rotor that fails (off or stuck) during a mission or return, or the controller reporting a
+//!   rotor out or the hover infeasible (`Status::ROTOR_FAILED`, `HOVER_INFEASIBLE`): the vehicle
+//!   lands where it is.
 
 use std::time::Duration;
 
@@ -24,6 +26,7 @@ use super::{Gateway, Mode};
 use crate::mission::executor::{Event, Executor, Progress};
 use crate::mission::items::{Item, MAX_ITEMS};
 use crate::vehicle::{RotorFailure, Vehicle, VehicleState};
+use mmuav_core::signals::Status;
 
 /// Time without the next item after which we request it again (wall clock).
 pub const RETRY_INTERVAL: Duration = Duration::from_millis(500);
@@ -466,17 +469,11 @@ impl Gateway {
             self.set_mode(Mode::Hold);
             return;
         }
-        let failed = st
-            .rotor_failure
-            .iter()
-            .position(|f| matches!(f, RotorFailure::Off | RotorFailure::Stuck));
         if flying && !st.on_ground {
-            if let Some(r) = failed {
-                // The controller reports no feasibility verdict (mmuav_core::signals::Status
-                // has none): a rotor out means landing now, where we are.
+            if let Some(why) = land_reason(st) {
                 self.text(
                     MavSeverity::MAV_SEVERITY_CRITICAL,
-                    format!("Mission: motor {} failed, landing", r + 1),
+                    format!("Mission: {why}, landing"),
                 );
                 self.missions.exec.land_here(st);
                 self.mode = Mode::Land;
@@ -543,11 +540,34 @@ impl Gateway {
     }
 }
 
+/// Why a mission or return must give way to a landing where the vehicle is, if it must: a
+/// rotor off or stuck (injected), a rotor the controller counts as failed (told or found by its
+/// rotor monitor, `Status::ROTOR_FAILED`), or a hover the controller reports infeasible
+/// (`Status::HOVER_INFEASIBLE`: the rotors left cannot hold the weight with the torques needed,
+/// and the core already descends level at full thrust). A degraded rotor with the hover still
+/// feasible goes on.
+fn land_reason(st: &VehicleState) -> Option<String> {
+    if let Some(r) = st
+        .rotor_failure
+        .iter()
+        .position(|f| matches!(f, RotorFailure::Off | RotorFailure::Stuck))
+    {
+        return Some(format!("motor {} failed", r + 1));
+    }
+    if st.status & Status::HOVER_INFEASIBLE.0 != 0 {
+        return Some("hover infeasible".into());
+    }
+    if st.status & Status::ROTOR_FAILED.0 != 0 {
+        return Some("rotor out (controller)".into());
+    }
+    None
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::testkit::*;
     use super::super::*;
-    use super::{Progress, MAX_ITEMS, MAX_RETRIES};
+    use super::{Progress, Status, MAX_ITEMS, MAX_RETRIES};
     use crate::frames::{self, Home};
     use std::time::Duration;
 
@@ -1084,5 +1104,43 @@ mod tests {
             (v.st.position[0] - here[0]).abs() < 0.01,
             "landed where it was"
         );
+    }
+    /// The controller's own verdicts end a mission too: `HOVER_INFEASIBLE` (a degraded rotor
+    /// the gateway was not told of) and `ROTOR_FAILED`; a status without them goes on.
+    #[test]
+    fn the_controllers_verdict_lands_a_mission() {
+        for (bit, why) in [
+            (
+                Status::HOVER_INFEASIBLE,
+                "Mission: hover infeasible, landing",
+            ),
+            (
+                Status::ROTOR_FAILED,
+                "Mission: rotor out (controller), landing",
+            ),
+        ] {
+            let (mut gw, mut v, mut g) = (Gateway::new(Default::default()), mock(), Gcs::new(None));
+            upload(&mut g, &mut gw, &mut v, &plan());
+            g.send(&mut gw, &mut v, long(ARM, [1.0, 0., 0., 0., 0., 0., 0.]));
+            g.send(
+                &mut gw,
+                &mut v,
+                long(MavCmd::MAV_CMD_MISSION_START, [0.0; 7]),
+            );
+            let mut t = Duration::ZERO;
+            // another flag (saturation) does not stop it
+            v.st.status = Status::ALLOCATION_SATURATED.0;
+            let out = fly(&mut gw, &mut v, &g, 5.0, &mut t);
+            assert_eq!(gw.mode(), Mode::Mission, "{:?}", texts(&out));
+            v.st.status |= bit.0;
+            let here = v.st.position;
+            let out = fly(&mut gw, &mut v, &g, 30.0, &mut t);
+            assert!(texts(&out).contains(&why.to_string()), "{:?}", texts(&out));
+            assert!(!v.st.armed && v.st.on_ground, "{:?}", v.st);
+            assert!(
+                (v.st.position[0] - here[0]).abs() < 0.01,
+                "landed where it was"
+            );
+        }
     }
 }
