@@ -7,6 +7,7 @@
 //! | (65) `F_hat_7`, two systems on `(q, q_dot)`, 81 rules | [`AdaptiveModel::arm`]: `F_hat_7i = f_7i + W_7i^T theta_7i` |
 //! | (66) `M_hat^-1` entries, 9 rules each on `q` | `B_hat_ij = B_ij(q) + V_ij^T vartheta_ij`, `B = M^-1` |
 //! | (71) adaptive laws | [`AdaptiveModel::adapt_channel`], [`AdaptiveModel::adapt_arm`] |
+//! | (ours) multi-rate option: some systems held | [`AdaptiveModel::channel_held`], [`AdaptiveModel::arm_due`], [`AdaptiveModel::adapt_arm_due`] ([`crate::multirate`]) |
 //!
 //! Deviations, all ours and all documented in `docs/paper-mapping.md`:
 //! - **Nominal part kept.** The fuzzy systems learn what the nominal model (23) misses
@@ -37,6 +38,7 @@
 
 use crate::fuzzy::{Firing, Fis, Fis2x3, Fis4x3, FuzzyError, RuleBase, TypeReducer};
 use crate::math::clamp;
+use crate::multirate::{ARM_B, ARM_F, UNITS};
 use crate::params::Gains;
 
 /// **Ours**: input ranges `[(x_min, x_max), (x_dot_min, x_dot_max)]` of the six channel
@@ -110,6 +112,8 @@ struct LastGood {
     rho: [f32; 6],
     f7: [f32; 2],
     b: [f32; 4],
+    /// Per scheduling unit ([`crate::multirate`]): its last evaluation succeeded.
+    ok: [bool; UNITS],
 }
 
 impl AdaptiveModel {
@@ -157,6 +161,7 @@ impl AdaptiveModel {
                 rho: [1.0; 6],
                 f7: [0.0; 2],
                 b: [0.0; 4],
+                ok: [true; UNITS],
             },
         })
     }
@@ -190,11 +195,35 @@ impl AdaptiveModel {
             }
             Err(_) => est.ok = false,
         }
+        if let Some(ok) = self.last.ok.get_mut(m) {
+            *ok = est.ok;
+        }
         est
+    }
+
+    /// Channel `m`'s estimates held from its last evaluation (the multi-rate option,
+    /// [`crate::multirate`]): `F` and `g` as last computed, no basis (a held channel does not
+    /// adapt), `ok` as the last evaluation's.
+    pub fn channel_held(&self, m: usize) -> ChannelEstimate {
+        ChannelEstimate {
+            f_corr: self.last.f.get(m).copied().unwrap_or(0.0),
+            rho: self.last.rho.get(m).copied().unwrap_or(1.0),
+            w_f: [0.0; 9],
+            w_g: [0.0; 9],
+            ok: self.last.ok.get(m).copied().unwrap_or(false),
+        }
     }
 
     /// Estimates of the arm at `(q, q_dot)`.
     pub fn arm(&mut self, q: [f32; 2], qd: [f32; 2]) -> ArmEstimate {
+        self.arm_due(q, qd, &[true; UNITS])
+    }
+
+    /// Estimates of the arm at `(q, q_dot)` with only the systems of the units marked in `due`
+    /// evaluated ([`ARM_F`], `ARM_F + 1`, [`ARM_B`]); the others are held from their last
+    /// evaluation, with an unspecified basis. `ok` is false when a system evaluated now failed
+    /// or a held one failed at its last evaluation. All due = [`Self::arm`].
+    pub fn arm_due(&mut self, q: [f32; 2], qd: [f32; 2], due: &[bool; UNITS]) -> ArmEstimate {
         let x4 = [
             clamp_in(q[0], ARM_Q_RANGE),
             clamp_in(q[1], ARM_Q_RANGE),
@@ -210,29 +239,50 @@ impl AdaptiveModel {
             ok: true,
         };
         // As in `channel`: the two arm systems share a rule base and an input, and so do the
-        // four input-gain systems; one firing each.
+        // four input-gain systems; one firing each (the 81-rule one serves both `F_7i` when
+        // both are due).
         debug_assert_eq!(self.f7[0].rules, self.f7[1].rules);
         debug_assert!(self.b.iter().all(|b| b.rules == self.b[0].rules));
-        let firing4 = self.f7[0].rules.firing_scaled(&x4);
-        let firing2 = self.b[0].rules.firing_scaled(&x2);
-        for i in 0..2 {
-            match eval_shared(&mut self.f7[i], &firing4, &mut est.w_f[i]) {
-                Ok(y) => {
-                    est.f_corr[i] = y;
-                    self.last.f7[i] = y;
+        let due_f = [due[ARM_F], due[ARM_F + 1]];
+        // success of each unit's evaluation now, or of its last one when held
+        let mut ok = [
+            self.last.ok[ARM_F],
+            self.last.ok[ARM_F + 1],
+            self.last.ok[ARM_B],
+        ];
+        if due_f[0] || due_f[1] {
+            let firing4 = self.f7[0].rules.firing_scaled(&x4);
+            for i in 0..2 {
+                if !due_f[i] {
+                    continue;
                 }
-                Err(_) => est.ok = false,
+                ok[i] = true;
+                match eval_shared(&mut self.f7[i], &firing4, &mut est.w_f[i]) {
+                    Ok(y) => {
+                        est.f_corr[i] = y;
+                        self.last.f7[i] = y;
+                    }
+                    Err(_) => ok[i] = false,
+                }
             }
         }
-        for k in 0..4 {
-            match eval_shared(&mut self.b[k], &firing2, &mut est.w_b[k]) {
-                Ok(y) => {
-                    est.b_corr[k] = y;
-                    self.last.b[k] = y;
+        if due[ARM_B] {
+            ok[2] = true;
+            let firing2 = self.b[0].rules.firing_scaled(&x2);
+            for k in 0..4 {
+                match eval_shared(&mut self.b[k], &firing2, &mut est.w_b[k]) {
+                    Ok(y) => {
+                        est.b_corr[k] = y;
+                        self.last.b[k] = y;
+                    }
+                    Err(_) => ok[2] = false,
                 }
-                Err(_) => est.ok = false,
             }
         }
+        self.last.ok[ARM_F] = ok[0];
+        self.last.ok[ARM_F + 1] = ok[1];
+        self.last.ok[ARM_B] = ok[2];
+        est.ok = ok[0] && ok[1] && ok[2];
         est
     }
 
@@ -280,6 +330,20 @@ impl AdaptiveModel {
         s_delta: [f32; 2],
         tau: [f32; 2],
     ) {
+        self.adapt_arm_due(g, dt, est, s_delta, tau, &[true; UNITS]);
+    }
+
+    /// [`Self::adapt_arm`] for the arm's systems of the units marked in `due` only
+    /// ([`ARM_F`], `ARM_F + 1`, [`ARM_B`]; the multi-rate option steps them by `D dt`).
+    pub fn adapt_arm_due(
+        &mut self,
+        g: &Gains,
+        dt: f32,
+        est: &ArmEstimate,
+        s_delta: [f32; 2],
+        tau: [f32; 2],
+        due: &[bool; UNITS],
+    ) {
         if !est.ok || !(s_delta.iter().chain(&tau).all(|v| v.is_finite())) {
             return;
         }
@@ -288,10 +352,15 @@ impl AdaptiveModel {
             if s_delta[i] == 0.0 && g.leak == 0.0 {
                 continue;
             }
-            let k = dt * g.a7[i] * s_delta[i];
-            let bound = g.theta_max_arm;
-            for (t, w) in self.f7[i].theta.iter_mut().zip(&est.w_f[i]) {
-                *t = clamp(*t - k * w - lk * *t, -bound, bound);
+            if due[ARM_F + i] {
+                let k = dt * g.a7[i] * s_delta[i];
+                let bound = g.theta_max_arm;
+                for (t, w) in self.f7[i].theta.iter_mut().zip(&est.w_f[i]) {
+                    *t = clamp(*t - k * w - lk * *t, -bound, bound);
+                }
+            }
+            if !due[ARM_B] {
+                continue;
             }
             for j in 0..2 {
                 let idx = 2 * i + j;
@@ -331,6 +400,38 @@ impl AdaptiveModel {
             }
         }
         (fmax, rmin, rmax, amax)
+    }
+
+    /// True when every parameter of the units marked in `due` is finite
+    /// ([`crate::multirate`]; only those can have changed at a step of the multi-rate option).
+    pub fn is_finite_due(&self, due: &[bool; UNITS]) -> bool {
+        let finite = |t: &[f32]| t.iter().all(|v| v.is_finite());
+        for m in 0..6 {
+            if due[m] && !(finite(&self.f[m].theta) && finite(&self.g[m].theta)) {
+                return false;
+            }
+        }
+        for i in 0..2 {
+            if due[ARM_F + i] && !finite(&self.f7[i].theta) {
+                return false;
+            }
+        }
+        !due[ARM_B] || self.b.iter().all(|s| finite(&s.theta))
+    }
+
+    /// Every consequent of scheduling unit `u` ([`crate::multirate`]), for tests.
+    #[cfg(test)]
+    pub(crate) fn unit_parameters(&self, u: usize) -> std::vec::Vec<f32> {
+        match u {
+            0..6 => self.f[u]
+                .theta
+                .iter()
+                .chain(&self.g[u].theta)
+                .copied()
+                .collect(),
+            ARM_F | 7 => self.f7[u - ARM_F].theta.to_vec(),
+            _ => self.b.iter().flat_map(|s| s.theta).collect(),
+        }
     }
 
     /// True when every parameter is finite.

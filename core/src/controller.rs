@@ -18,6 +18,10 @@
 //!    allocated `U1..U4`, and for x/y the `U5, U6` that the *measured* attitude produces (20)-(21)
 //!    with the allocated thrust.
 //!
+//! With the multi-rate option (`FIS_DIV = D > 1`, ours, off by default, [`crate::multirate`])
+//! steps 2 and 5 evaluate and adapt only the due group of fuzzy systems (the others hold their
+//! last estimates; a due law steps by `D dt`); everything else runs at every step.
+//!
 //! Steps 2-5 are one function per channel law (`altitude_law`, `horizontal_law`,
 //! `attitude_law`, `arm_law`) and one for the estimator updates, in `controller/laws.rs`.
 //!
@@ -32,6 +36,7 @@ use crate::adaptive::{AdaptiveModel, ChannelEstimate};
 use crate::allocation::RotorAllocator;
 use crate::math::clamp;
 use crate::model::gravity;
+use crate::multirate::Schedule;
 use crate::observer::DisturbanceObserver;
 use crate::rotor_monitor::RotorMonitor;
 use crate::signals::{Command, Diagnostics, Measurement, Reference, Status};
@@ -63,6 +68,8 @@ pub struct Controller {
     /// (the reaching-phase rule, [`crate::params::Gains::reach_first`]).
     reached: [bool; 8],
     ft: fault_tolerance::FaultTolerance,
+    /// Which group of fuzzy systems is due (the multi-rate option; one group = all, always).
+    schedule: Schedule,
 }
 
 fn neutral_channel() -> ChannelEstimate {
@@ -99,7 +106,13 @@ impl Controller {
             prev_status: Status::OK,
             reached: [false; 8],
             ft: fault_tolerance::FaultTolerance::new(RotorMonitor::new(p, &cfg.fdi)),
+            schedule: Self::schedule_of(cfg),
         })
+    }
+
+    /// The multi-rate schedule of `cfg` (`FIS_DIV` groups; validated to a whole number).
+    fn schedule_of(cfg: &ControllerConfig) -> Schedule {
+        Schedule::new(libm::roundf(cfg.gains.fis_div) as usize)
     }
 
     /// The fuzzy systems of `variant` under `cfg` (their sets depend on the variant).
@@ -129,6 +142,11 @@ impl Controller {
         &self.fuzzy
     }
 
+    /// The multi-rate schedule of the fuzzy systems (one group unless `FIS_DIV > 1`).
+    pub fn schedule(&self) -> &Schedule {
+        &self.schedule
+    }
+
     /// The rotor allocator (with the current effectiveness).
     pub fn allocator(&self) -> &RotorAllocator {
         &self.alloc
@@ -141,6 +159,7 @@ impl Controller {
             self.fuzzy = f;
         }
         self.reached = [false; 8];
+        self.schedule.restart();
         self.obs.reset();
         self.obs_arm.reset();
         for f in self.filters.iter_mut() {
@@ -157,7 +176,8 @@ impl Controller {
     /// Sets one parameter by name (see [`crate::params::PARAMS`]). A physical parameter
     /// rebuilds the allocator (effectiveness kept) and the rotor monitor, an `FDI_*` one the
     /// monitor (its residuals restart); `FIS_LOWER` or `FIS_LOWER_STD` rebuilds the fuzzy systems
-    /// (what they learnt is lost, logged).
+    /// (what they learnt is lost, logged); `FIS_DIV` regroups them (group 0 due next, every
+    /// system keeps what it learnt and its last estimate).
     pub fn set_param(&mut self, name: &str, value: f32) -> Result<(), ParamError> {
         self.cfg.set_param(name, value)?;
         if name.starts_with("PHY_") {
@@ -168,6 +188,9 @@ impl Controller {
         if name.starts_with("PHY_") || name.starts_with("FDI_") {
             self.ft
                 .rebuild(RotorMonitor::new(&self.cfg.physical, &self.cfg.fdi));
+        }
+        if name == "FIS_DIV" {
+            self.schedule = Self::schedule_of(&self.cfg);
         }
         if name == "FIS_LOWER" || name == "FIS_LOWER_STD" {
             if let Ok(f) = Self::fuzzy_model(self.variant, &self.cfg) {
@@ -254,9 +277,13 @@ impl Controller {
             // is rebuilt: the fuzzy systems when a parameter is not finite (what they learnt is
             // kept otherwise), the observers and command filters always (they re-converge in a
             // fraction of a second). The safe command goes out. `core/tests/any_input.rs` holds
-            // the promise (finite command, recovery after any bad input).
+            // the promise (finite command, recovery after any bad input). With the multi-rate
+            // option only the due group's parameters moved, so only they are scanned (the
+            // others were scanned when they last moved).
+            let due = self.schedule.due_units();
             let cmd = self.regular_step(dt, m, r, status);
-            let fuzzy_ok = !self.variant.uses_fuzzy() || self.fuzzy.is_finite();
+            self.schedule.advance();
+            let fuzzy_ok = !self.variant.uses_fuzzy() || self.fuzzy.is_finite_due(&due);
             if cmd.is_finite() && fuzzy_ok {
                 self.last_good = *m;
                 self.tau_prev = cmd.tau;
@@ -507,6 +534,79 @@ mod tests {
             (u2[0] - u2[1] - want).abs() < 1e-3 * want.abs(),
             "{u2:?} {want}"
         );
+    }
+
+    /// The multi-rate option: a step evaluates and adapts only its due group (the others keep
+    /// every parameter), and a due law steps by `D dt`: with the measurement held still (the
+    /// bases and the z and arm sliding variables then stay the same from step to step), four
+    /// steps of `FIS_DIV = 4` move the z channel's `F` and the arm's `F_71` parameters as four
+    /// single-rate steps do, to the leakage's second-order term. A law stepping by `dt` would
+    /// move them a quarter as far.
+    #[test]
+    fn multirate_adapts_the_due_group_only_and_steps_by_d_dt() {
+        use crate::multirate::{ARM_F, UNITS};
+        let m = Measurement {
+            position: [0.02, -0.02, 1.03],
+            joint: [0.1, -0.1],
+            ..Measurement::default()
+        };
+        let r = hover_reference();
+        let make = |div: f32| {
+            let mut cfg = ControllerConfig::default();
+            cfg.set_param("ADA_REACH", 0.0).unwrap();
+            cfg.set_param("FIS_DIV", div).unwrap();
+            Controller::new(Variant::Pt2fasmc, &cfg).unwrap()
+        };
+        assert_eq!(make(4.0).schedule().div(), 4);
+        let params = |c: &Controller| -> std::vec::Vec<std::vec::Vec<f32>> {
+            (0..UNITS)
+                .map(|u| c.adaptive_model().unit_parameters(u))
+                .collect()
+        };
+        // Four single-rate steps first, then the option switched on in flight (group 0 due
+        // next): at the very first step every consequent is equal, every partition of the type
+        // reduction is exact and the mean basis depends on which one is found.
+        let mut single = make(1.0);
+        for _ in 0..4 {
+            single.step(0.001, &m, &r);
+        }
+        let mut multi = single.clone();
+        multi.set_param("FIS_DIV", 4.0).unwrap();
+        let start = params(&multi);
+        let due = multi.schedule().due_units();
+        assert_eq!(due.iter().filter(|&&d| d).count(), 1, "{due:?}");
+        let cmd = multi.step(0.001, &m, &r);
+        assert!(cmd.status.is_ok(), "{}", cmd.status);
+        let after = params(&multi);
+        for u in 0..UNITS {
+            assert_eq!(after[u] != start[u], due[u], "unit {u}: due {}", due[u]);
+        }
+        for _ in 0..3 {
+            multi.step(0.001, &m, &r);
+        }
+        for _ in 0..4 {
+            single.step(0.001, &m, &r);
+        }
+        let (ps, pm) = (params(&single), params(&multi));
+        // z's F system (the first 9 of unit 3; its g law also reads U4, which moves) and F_71
+        for (u, n) in [(3, 9), (ARM_F, 81)] {
+            let delta = |p: &[f32]| -> std::vec::Vec<f32> {
+                p.iter()
+                    .zip(&start[u])
+                    .take(n)
+                    .map(|(a, b)| a - b)
+                    .collect()
+            };
+            let (ds, dm) = (delta(&ps[u]), delta(&pm[u]));
+            let scale = ds.iter().fold(0.0f32, |a, d| a.max(d.abs()));
+            assert!(scale > 1e-6, "unit {u} did not adapt: {ds:?}");
+            for (a, b) in ds.iter().zip(&dm) {
+                assert!(
+                    (a - b).abs() <= 1e-3 * scale,
+                    "unit {u}: single {a} multi {b}"
+                );
+            }
+        }
     }
 
     #[test]

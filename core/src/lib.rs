@@ -24,6 +24,8 @@
 //! - [`csmc`]: the law shape of (37), shared by (70) and (94).
 //! - [`adaptive`]: the adaptive type-2 fuzzy estimates (63)-(66) and laws (71), with projection.
 //! - [`observer`]: the nonlinear disturbance observer (88)-(93).
+//! - [`multirate`]: the multi-rate option (ours, `FIS_DIV`, off by default): the fuzzy
+//!   estimates and their laws in staggered groups, one group per step.
 //! - [`allocation`]: `U1..U4 -> F1..F6`, the inverse of (6) with bounds, priorities and failed
 //!   rotors.
 //! - [`trig`]: `sin`/`cos` in `f32` arithmetic with a tested ulp bound (libm's f32 routines
@@ -60,6 +62,7 @@ pub mod csmc;
 pub mod fuzzy;
 mod math;
 pub mod model;
+pub mod multirate;
 pub mod observer;
 pub mod params;
 pub mod rotor_monitor;

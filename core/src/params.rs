@@ -216,6 +216,11 @@ pub struct Gains {
     /// its boundary layer `|s| <= phi` for the first time, so the initial offset (reaching
     /// phase, handled by the switching term) is not learnt as a model error.
     pub reach_first: f32,
+    /// **Ours**: the multi-rate option ([`crate::multirate`]): the fuzzy systems and their
+    /// adaptive laws in `fis_div` staggered groups, one group per step, each law stepping by
+    /// `fis_div * dt`; the sliding-mode laws and the observers stay at every step. A whole
+    /// number in `1..=9`; 1 (the default) = off, every system at every step as in the paper.
+    pub fis_div: f32,
 }
 
 impl Default for Gains {
@@ -254,6 +259,7 @@ impl Default for Gains {
             leak: 0.05,
             anti_windup: 1.0,
             reach_first: 1.0,
+            fis_div: 1.0,
         }
     }
 }
@@ -480,6 +486,7 @@ param_table! {
     "ADA_LEAK", 0.0, 10.0, "adaptation leakage (sigma-mod), 1/s (ours)", |c| c.gains.leak;
     "ADA_ANTIWINDUP", 0.0, 1.0, "no adaptation while saturated: 1 on (ours)", |c| c.gains.anti_windup;
     "ADA_REACH", 0.0, 1.0, "adapt after first entering layer: 1 on (ours)", |c| c.gains.reach_first;
+    "FIS_DIV", 1.0, 9.0, "multi-rate: fuzzy systems in N staggered groups, 1 = off (ours)", |c| c.gains.fis_div;
     "FDI_ON", 0.0, 1.0, "rotor monitor decides and reconfigures: 1 on, 0 off (ours)", |c| c.fdi.enable;
     "FDI_KAPPA", 1.0, 1e3, "rotor monitor residual observer gain, 1/s (ours)", |c| c.fdi.kappa;
     "FDI_COS_MIN", 0.5, 1.0, "rotor monitor least cosine to a rotor column (ours)", |c| c.fdi.cos_min;
@@ -573,6 +580,12 @@ impl ControllerConfig {
                 reason: "must be below ADA_RHO_MAX",
             });
         }
+        if g.fis_div != libm::roundf(g.fis_div) {
+            return Err(ParamError::Inconsistent {
+                name: "FIS_DIV",
+                reason: "must be a whole number of groups",
+            });
+        }
         Ok(())
     }
 }
@@ -638,6 +651,19 @@ mod tests {
         c.set_param("SMC_LAM_X", 2.5).unwrap();
         assert_eq!(c.gains.lambda[4], 2.5);
         assert_eq!(c.get_param("SMC_LAM_X"), Some(2.5));
+        assert!(matches!(
+            c.set_param("FIS_DIV", 2.5),
+            Err(ParamError::Inconsistent {
+                name: "FIS_DIV",
+                ..
+            })
+        ));
+        assert!(matches!(
+            c.set_param("FIS_DIV", 10.0),
+            Err(ParamError::OutOfRange { .. })
+        ));
+        c.set_param("FIS_DIV", 4.0).unwrap();
+        assert_eq!(c.gains.fis_div, 4.0);
         c.set_param(SWITCHING_PARAM, 0.0).unwrap();
         assert_eq!(c.gains.switching, Switching::Sign);
     }

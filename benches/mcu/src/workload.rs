@@ -60,11 +60,14 @@ pub enum Item {
     TrigMicromath,
     Allocation,
     AllocationWorst,
+    // last, so the other items' indices (and the seeds derived from them) stay
+    Pt2fasmcMultirateStep,
+    Pt2fasmcMultirateStepWorst,
 }
 
 impl Item {
     /// Every item, in output order.
-    pub const ALL: [Item; 35] = [
+    pub const ALL: [Item; 37] = [
         Item::CsmcStep,
         Item::AdaptiveT2Step,
         Item::Pt2fasmcStep,
@@ -100,6 +103,8 @@ impl Item {
         Item::TrigMicromath,
         Item::Allocation,
         Item::AllocationWorst,
+        Item::Pt2fasmcMultirateStep,
+        Item::Pt2fasmcMultirateStepWorst,
     ];
     /// Number of items.
     pub const COUNT: usize = Self::ALL.len();
@@ -118,10 +123,12 @@ impl Item {
             Item::Pt2fasmcType1Step => "pt2fasmc_type1_step",
             Item::Pt2fasmcStepKm => "pt2fasmc_step_km",
             Item::Pt2fasmcStepEkm => "pt2fasmc_step_ekm",
+            Item::Pt2fasmcMultirateStep => "pt2fasmc_multirate_step",
             Item::CsmcStepWorst => "csmc_step_worst",
             Item::AdaptiveT2StepWorst => "adaptive_t2_step_worst",
             Item::Pt2fasmcStepWorst => "pt2fasmc_step_worst",
             Item::Pt2fasmcType1StepWorst => "pt2fasmc_type1_step_worst",
+            Item::Pt2fasmcMultirateStepWorst => "pt2fasmc_multirate_step_worst",
             Item::FuzzyEstimates => "pt2fasmc_fuzzy",
             Item::Observer => "pt2fasmc_observer",
             Item::FiringN9 => "firing_n9",
@@ -311,6 +318,56 @@ pub fn reducer_steps<P: Probe>(p: &mut P, traj: &Trajectory) {
             let Some(s) = traj.step(i) else { break };
             p.measure(item, || c.step(s.dt, &s.measurement, &s.reference));
         }
+    }
+}
+
+/// Groups of the multi-rate items (`FIS_DIV`, `mmuav_core::multirate`): the two 81-rule arm
+/// systems, four channels, the other two channels with the arm's `B` systems, one per step.
+pub const MULTIRATE_DIV: f32 = 4.0;
+
+/// A fresh PT2FASMC with the multi-rate option at [`MULTIRATE_DIV`] groups.
+pub fn multirate_controller() -> Option<Controller> {
+    let mut cfg = ControllerConfig::default();
+    cfg.set_param("FIS_DIV", MULTIRATE_DIV).ok()?;
+    Controller::new(Variant::Pt2fasmc, &cfg).ok()
+}
+
+/// PT2FASMC's full step with the multi-rate option ([`MULTIRATE_DIV`] groups) on the stored
+/// trajectory, then on the stressed inputs of [`worst_steps`] (the same seed as
+/// `pt2fasmc_step_worst`, so the same inputs).
+pub fn multirate_steps<P: Probe>(p: &mut P, traj: &Trajectory) {
+    if p.wants(Item::Pt2fasmcMultirateStep) {
+        if let Some(mut c) = multirate_controller() {
+            for i in 0..traj.len() {
+                let Some(s) = traj.step(i) else { break };
+                let cmd = p.measure(Item::Pt2fasmcMultirateStep, || {
+                    c.step(s.dt, &s.measurement, &s.reference)
+                });
+                p.note(
+                    Item::Pt2fasmcMultirateStep,
+                    "status_bits",
+                    u32::from(cmd.status.0),
+                    Keep::Or,
+                );
+            }
+        }
+    }
+    let item = Item::Pt2fasmcMultirateStepWorst;
+    if !p.wants(item) {
+        return;
+    }
+    let Some(mut c) = multirate_controller() else {
+        return;
+    };
+    let mut rng = Rng::new(0x5EED_0000 ^ Item::Pt2fasmcStepWorst.index() as u32);
+    let stride = (traj.len() / WORST_STEPS).max(1);
+    for i in 0..WORST_STEPS {
+        let Some(s) = traj.step((i * stride).min(traj.len().saturating_sub(1))) else {
+            break;
+        };
+        let (m, r) = stressed(&mut rng, &s.measurement, &s.reference);
+        let cmd = p.measure(item, || c.step(s.dt, &m, &r));
+        p.note(item, "status_bits", u32::from(cmd.status.0), Keep::Or);
     }
 }
 
@@ -740,6 +797,7 @@ pub fn run_all<P: Probe>(
     let eq = replay(p, traj, host);
     reducer_steps(p, traj);
     worst_steps(p, traj);
+    multirate_steps(p, traj);
     fuzzy_estimates(p, traj);
     observer(p, traj);
     fuzzy::<P, 2, 9>(p, traj);

@@ -10,6 +10,9 @@
 //! 6. Allocation, then [`Controller::update_estimators`]: observer (88)-(89) and adaptive laws
 //!    (71) with the inputs that were actually delivered.
 //!
+//! With the multi-rate option ([`crate::multirate`]) steps 1, 5 and 6 evaluate and adapt only
+//! the due group's fuzzy systems; the rest of the step is the same at every step.
+//!
 //! Every scalar channel has the law shape (37)/(70)/(94) ([`Controller::bracket`]).
 
 use super::{neutral_channel, Controller};
@@ -139,7 +142,11 @@ impl Controller {
         let mut ch = [neutral_channel(); 6];
         if self.variant.uses_fuzzy() {
             for (i, e) in ch.iter_mut().enumerate() {
-                *e = self.fuzzy.channel(i, pos[i], vel[i]);
+                *e = if self.schedule.due(i) {
+                    self.fuzzy.channel(i, pos[i], vel[i])
+                } else {
+                    self.fuzzy.channel_held(i)
+                };
                 if !e.ok {
                     status.insert(Status::FUZZY_DEGENERATE);
                 }
@@ -348,7 +355,8 @@ impl Controller {
         let (k_arm, boundary_arm) = self.arm_gains();
         let fuzzy = self.variant.uses_fuzzy();
         let arm_est = if fuzzy {
-            let e = self.fuzzy.arm(m.joint, m.joint_rate);
+            let due = self.schedule.due_units();
+            let e = self.fuzzy.arm_due(m.joint, m.joint_rate, &due);
             if !e.ok {
                 status.insert(Status::FUZZY_DEGENERATE);
             }
@@ -456,15 +464,18 @@ impl Controller {
             self.reached[6 + i] |= libm::fabsf(arm.s[i].s) <= g.boundary_arm[i];
         }
         if self.variant.uses_fuzzy() {
+            // a due group's laws step over the time its estimates are held (multirate.rs)
+            let due = self.schedule.due_units();
+            let law_dt = self.schedule.law_dt(dt);
             for i in 0..6 {
-                if !self.may_adapt(i, status) || self.channel_frozen(i) {
+                if !due[i] || !self.may_adapt(i, status) || self.channel_frozen(i) {
                     continue;
                 }
                 let bl = g.dead_zone * g.boundary[i];
                 self.fuzzy.adapt_channel(
                     i,
                     &g,
-                    dt,
+                    law_dt,
                     &est.ch[i],
                     boundary_distance(laws[i].s.s, bl),
                     g_applied[i] * applied[i],
@@ -485,7 +496,7 @@ impl Controller {
                     }
                 });
                 if open[0] || open[1] {
-                    self.fuzzy.adapt_arm(&ga, dt, e, sd, arm.tau);
+                    self.fuzzy.adapt_arm_due(&ga, law_dt, e, sd, arm.tau, &due);
                 }
             }
         }
