@@ -280,10 +280,10 @@ impl Controller {
             // the promise (finite command, recovery after any bad input). With the multi-rate
             // option only the due group's parameters moved, so only they are scanned (the
             // others were scanned when they last moved).
-            let due = self.schedule.due_units();
             let cmd = self.regular_step(dt, m, r, status);
+            let fuzzy_ok =
+                !self.variant.uses_fuzzy() || self.fuzzy.is_finite_due(&self.schedule.due_units());
             self.schedule.advance();
-            let fuzzy_ok = !self.variant.uses_fuzzy() || self.fuzzy.is_finite_due(&due);
             if cmd.is_finite() && fuzzy_ok {
                 self.last_good = *m;
                 self.tau_prev = cmd.tau;
