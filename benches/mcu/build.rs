@@ -4,7 +4,9 @@
 //!   a fresh `Controller` of every variant (default configuration), compiled for the build host
 //!   from the same `mmuav-core` source, and writes `$OUT_DIR/host_commands.bin`, which the
 //!   firmware includes and must reproduce. Expected commands therefore always belong to the core
-//!   being built; only the inputs are stored in the repository.
+//!   being built; only the inputs are stored in the repository;
+//! - the same with the multi-rate option on (`FIS_DIV = MULTIRATE_DIV` for every variant):
+//!   `$OUT_DIR/host_commands_multirate.bin`.
 use std::{env, fs, path::PathBuf};
 
 use mmuav_core::controller::{Controller, Variant};
@@ -15,7 +17,8 @@ use mmuav_core::params::ControllerConfig;
 mod trajectory;
 
 use trajectory::{
-    command_words, header, word_bytes, Trajectory, COMMAND_WORDS, MAGIC_COMMANDS, VARIANTS,
+    command_words, header, word_bytes, Trajectory, COMMAND_WORDS, MAGIC_COMMANDS, MULTIRATE_DIV,
+    VARIANTS,
 };
 
 fn main() {
@@ -32,11 +35,24 @@ fn main() {
     let t = Trajectory::parse(&bytes).unwrap_or_else(|e| {
         panic!("data/trajectory.bin: {e} (see data/README.md to regenerate it)")
     });
-    let cfg = ControllerConfig::default();
+    let mut multirate = ControllerConfig::default();
+    multirate
+        .set_param("FIS_DIV", MULTIRATE_DIV)
+        .expect("MULTIRATE_DIV is a valid FIS_DIV");
+    for (cfg, file) in [
+        (ControllerConfig::default(), "host_commands.bin"),
+        (multirate, "host_commands_multirate.bin"),
+    ] {
+        host_table(&t, &cfg, &out.join(file));
+    }
+}
+
+/// The host's commands of every variant under `cfg` on the trajectory, written to `path`.
+fn host_table(t: &Trajectory, cfg: &ControllerConfig, path: &std::path::Path) {
     let mut ctrls: Vec<Controller> = Variant::ORIGINAL
         .iter()
         .map(|v| {
-            Controller::new(*v, &cfg)
+            Controller::new(*v, cfg)
                 .unwrap_or_else(|e| panic!("default configuration of {}: {e}", v.name()))
         })
         .collect();
@@ -54,5 +70,5 @@ fn main() {
             table.extend_from_slice(&word_bytes::<COMMAND_WORDS, { COMMAND_WORDS * 4 }>(&w));
         }
     }
-    fs::write(out.join("host_commands.bin"), table).expect("write host_commands.bin");
+    fs::write(path, table).unwrap_or_else(|e| panic!("write {}: {e}", path.display()));
 }

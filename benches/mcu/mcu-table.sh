@@ -37,8 +37,9 @@ if cal:
           f"(resolution), overhead {cal['overhead_ticks']} ticks. QEMU is not cycle-accurate: "
           "these are instructions, not cycles.\n")
 for d in mcu:
-    if d["item"] == "host_equality":
-        print(f"host equality {d['variant']}: {d['compared']} words, {d['bit_identical']} bit-identical, "
+    if d["item"] in ("host_equality", "host_equality_multirate"):
+        what = "host equality" if d["item"] == "host_equality" else "host equality, multi-rate option on,"
+        print(f"{what} {d['variant']}: {d['compared']} words, {d['bit_identical']} bit-identical, "
               f"{d['failed']} outside tolerance, max |diff| {d['max_abs_diff']}: {'PASS' if d['pass'] else 'FAIL'}")
     elif d["item"] == "trig_accuracy":
         print(f"sin/cos accuracy {d['implementation']} (8001 angles in [-4, 4] rad, against f64): "

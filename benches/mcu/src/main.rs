@@ -48,6 +48,9 @@ fn panic(_info: &core::panic::PanicInfo) -> ! {
 static TRAJECTORY: &[u8] = include_bytes!("../data/trajectory.bin");
 /// The host's commands on those inputs, computed by build.rs from the same core source.
 static HOST_COMMANDS: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/host_commands.bin"));
+/// The same with the multi-rate option on (`trajectory::MULTIRATE_DIV`), also from build.rs.
+static HOST_COMMANDS_MULTIRATE: &[u8] =
+    include_bytes!(concat!(env!("OUT_DIR"), "/host_commands_multirate.bin"));
 
 /// Samples kept per item for the median (min and max see every call).
 const CAP: usize = 2560;
@@ -144,7 +147,23 @@ fn main() -> ! {
 
     // Pass 1, unmeasured, with the core's log records on the console: the host-equality check.
     let eq = workload::replay(&mut Unmeasured, &traj, Some(&host));
-    let ok = equality(&eq);
+    let mut ok = equality("host_equality", &eq);
+    // The same with the multi-rate option on (`host_equality_multirate` lines).
+    match (
+        HostCommands::parse(HOST_COMMANDS_MULTIRATE),
+        workload::multirate_config(),
+    ) {
+        (Ok(h), Some(cfg)) => {
+            let eq = workload::replay_config(&mut Unmeasured, &traj, Some(&h), &cfg);
+            ok &= equality("host_equality_multirate", &eq);
+        }
+        _ => {
+            out::print(format_args!(
+                "{{\"item\":\"error\",\"message\":\"multi-rate host commands or configuration\"}}\n"
+            ));
+            ok = false;
+        }
+    }
     out::print(format_args!(
         "{{\"item\":\"log\",\"records_printed\":{},\"note\":\"log level Info during the check, off while timing\"}}\n",
         log_shim::records()
@@ -263,14 +282,15 @@ impl core::fmt::Write for Extra {
     }
 }
 
-/// Prints the host-equality result per variant; true when every variant passes.
-fn equality(eq: &[Equality; trajectory::VARIANTS]) -> bool {
+/// Prints the host-equality result per variant as `item` lines; true when every variant passes.
+fn equality(item: &str, eq: &[Equality; trajectory::VARIANTS]) -> bool {
     let mut ok = true;
     for (v, e) in Variant::ORIGINAL.iter().zip(eq.iter()) {
         let pass = e.failed == 0 && e.compared > 0;
         ok &= pass;
         out::print(format_args!(
-            "{{\"item\":\"host_equality\",\"variant\":\"{}\",\"compared\":{},\"bit_identical\":{},\"failed\":{},\"max_abs_diff\":{},\"max_rel_diff\":{},\"first_failed_step\":{},\"tolerance\":\"|target-host| <= {} * max(1,|host|), status bits exact\",\"pass\":{}}}\n",
+            "{{\"item\":\"{}\",\"variant\":\"{}\",\"compared\":{},\"bit_identical\":{},\"failed\":{},\"max_abs_diff\":{},\"max_rel_diff\":{},\"first_failed_step\":{},\"tolerance\":\"|target-host| <= {} * max(1,|host|), status bits exact\",\"pass\":{}}}\n",
+            item,
             v.name(),
             e.compared,
             e.compared - e.differing,

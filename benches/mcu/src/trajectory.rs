@@ -32,6 +32,10 @@ pub const INPUT_WORDS: usize = 1 + MEASUREMENT_WORDS + REFERENCE_WORDS;
 pub const COMMAND_WORDS: usize = 15;
 /// Controller variants per step in the host-commands table.
 pub const VARIANTS: usize = 4;
+/// `FIS_DIV` of the multi-rate items and of the second host-commands table
+/// (`$OUT_DIR/host_commands_multirate.bin`: the same variants with the multi-rate option on;
+/// `mmuav_core::multirate`).
+pub const MULTIRATE_DIV: f32 = 4.0;
 /// Index of the status word in [`command_words`].
 pub const STATUS_WORD: usize = COMMAND_WORDS - 1;
 

@@ -243,6 +243,16 @@ pub fn replay<P: Probe>(
     traj: &Trajectory,
     host: Option<&HostCommands>,
 ) -> [Equality; VARIANTS] {
+    replay_config(p, traj, host, &ControllerConfig::default())
+}
+
+/// [`replay`] with every variant built from `cfg`.
+pub fn replay_config<P: Probe>(
+    p: &mut P,
+    traj: &Trajectory,
+    host: Option<&HostCommands>,
+    cfg: &ControllerConfig,
+) -> [Equality; VARIANTS] {
     let mut eq = [Equality {
         first_failed_step: u32::MAX,
         ..Equality::default()
@@ -250,7 +260,7 @@ pub fn replay<P: Probe>(
     for (vi, v) in Variant::ORIGINAL.iter().copied().enumerate() {
         let (item, _) = variant_items(v);
         let Some(e) = eq.get_mut(vi) else { break };
-        let Some(mut c) = controller(v) else {
+        let Ok(mut c) = Controller::new(v, cfg) else {
             e.failed += 1;
             continue;
         };
@@ -323,13 +333,18 @@ pub fn reducer_steps<P: Probe>(p: &mut P, traj: &Trajectory) {
 
 /// Groups of the multi-rate items (`FIS_DIV`, `mmuav_core::multirate`): the two 81-rule arm
 /// systems, four channels, the other two channels with the arm's `B` systems, one per step.
-pub const MULTIRATE_DIV: f32 = 4.0;
+pub use crate::trajectory::MULTIRATE_DIV;
+
+/// The default configuration with the multi-rate option at [`MULTIRATE_DIV`] groups.
+pub fn multirate_config() -> Option<ControllerConfig> {
+    let mut cfg = ControllerConfig::default();
+    cfg.set_param("FIS_DIV", MULTIRATE_DIV).ok()?;
+    Some(cfg)
+}
 
 /// A fresh PT2FASMC with the multi-rate option at [`MULTIRATE_DIV`] groups.
 pub fn multirate_controller() -> Option<Controller> {
-    let mut cfg = ControllerConfig::default();
-    cfg.set_param("FIS_DIV", MULTIRATE_DIV).ok()?;
-    Controller::new(Variant::Pt2fasmc, &cfg).ok()
+    Controller::new(Variant::Pt2fasmc, &multirate_config()?).ok()
 }
 
 /// PT2FASMC's full step with the multi-rate option ([`MULTIRATE_DIV`] groups) on the stored
