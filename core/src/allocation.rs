@@ -29,13 +29,16 @@
 //! `[U1, U2, U4]` and `[U1, U2, U3, U4]` are zonotopes whose 15 and 20 bounding slabs are built
 //! with the effectiveness (`allocation/zonotope.rs`), so each search is one pass of dot products and one
 //! division per slab, and a point on the boundary of the roll/pitch/thrust set has unique
-//! forces (read off the face; yaw is then fixed). Everything is fixed-size and runs a bounded
-//! number of operations: at most two redistributions (phase 1 and 2, at most 6 rounds each, a
-//! 4x4 solve per round), six slab passes and, only when the redistribution misses a reachable
-//! yaw, one visit of at most 160 vertices of the linear programme
-//! `min / max U3 s.t. A_(1,2,4) diag(e) F = [U1, U2, U4], 0 <= F <= F_max`. Rotor sets that do
-//! not span the four rows (fewer than four independent working rotors) keep the earlier
-//! bisection search (2 x 10 trial redistributions). The Gram matrix `A_free A_free^T` of a
+//! forces (read off the face; yaw is then fixed). The ends of the yaw interval of 4 are points
+//! on faces of the 4-D zonotope, so their forces are read off those faces too (a 3x3 solve;
+//! where four rotors span the face, the least-norm point of a segment). Everything is
+//! fixed-size and runs a bounded number of operations: at most two redistributions (phase 1
+//! and 2, at most 6 rounds each, a 4x4 solve per round; none in phase 2 for a yaw out of
+//! reach), seven slab passes and at most two face solves. Rotor sets that do not span the four
+//! rows (fewer than four independent working rotors) keep the earlier bisection search (2 x 10
+//! trial redistributions) and the linear programme
+//! `min / max U3 s.t. A_(1,2,4) diag(e) F = [U1, U2, U4], 0 <= F <= F_max` by its at most 160
+//! vertices for the yaw interval. The Gram matrix `A_free A_free^T` of a
 //! round depends only on which rotors are free, so each one is eliminated once per allocation
 //! (`GRAM_CACHE` of them kept) and later rounds only substitute: the same bits.
 
@@ -47,7 +50,7 @@ mod zonotope;
 use crate::math::clamp;
 use crate::params::PhysicalParams;
 use libm::fabsf;
-use zonotope::Zonotope;
+use zonotope::{Face, Zonotope};
 
 /// Bisection steps of the fallback desaturation search (resolution `2^-10` of the searched
 /// range).
@@ -265,23 +268,40 @@ impl RotorAllocator {
         if u[2] == 0.0 && fabsf(self.row(2, &base)) <= YAW_TOL {
             return base;
         }
-        // Phase 2: yaw with what is left.
-        let (f, ok) = self.rpi(&ALL, &[kept[0], kept[1], u[2], kept[2]], &mut all);
-        if ok {
-            return f;
-        }
-        // Out of reach (module doc, 4): at most the reachable `[U3_lo, U3_hi]` with roll, pitch
-        // and thrust kept; `base` is itself a reachable point, so the interval holds it.
-        let (y_lo, y_hi) = self.z4.yaw_range(&kept);
-        let y_base = self.row(2, &base);
-        let y = clamp(u[2], y_lo.min(y_base), y_hi.max(y_base));
-        if fabsf(y - u[2]) > YAW_TOL {
-            let (f, ok) = self.rpi(&ALL, &[kept[0], kept[1], y, kept[2]], &mut all);
+        // Phase 2: yaw with what is left. Membership comes first: a request outside the 4-D
+        // zonotope cannot be met, so no redistribution is tried for it.
+        let x = [kept[0], kept[1], u[2], kept[2]];
+        if self.z4.contains(&x) {
+            let (f, ok) = self.rpi(&ALL, &x, &mut all);
             if ok {
                 return f;
             }
         }
-        let (f_lo, f_hi) = self.yaw_ends(&kept, &base);
+        // The reachable `[U3_lo, U3_hi]` with roll, pitch and thrust kept (module doc, 4).
+        let ((y_lo, face_lo), (y_hi, face_hi)) = self.z4.yaw_range(&kept);
+        // Out of reach, or missed by the redistribution: the forces of the interval's ends are
+        // read off the faces of the 4-D zonotope they lie on; `base` is itself a reachable
+        // point, so the interval holds it, and it stands in for an end it reaches beyond.
+        let y_base = self.row(2, &base);
+        let y = clamp(u[2], y_lo.min(y_base), y_hi.max(y_base));
+        let end = |y_end: f32, face: Option<Face>, beyond: bool| {
+            if beyond {
+                return base;
+            }
+            face.and_then(|fc| self.z4.face_forces(&[kept[0], kept[1], y_end, kept[2]], fc))
+                .unwrap_or(base)
+        };
+        if fabsf(y - u[2]) > YAW_TOL {
+            // The nearest reachable yaw is an end: its point is on the boundary, so are its
+            // forces.
+            return if u[2] < y {
+                end(y_lo, face_lo, y_base < y_lo)
+            } else {
+                end(y_hi, face_hi, y_base > y_hi)
+            };
+        }
+        let f_lo = end(y_lo, face_lo, y_base < y_lo);
+        let f_hi = end(y_hi, face_hi, y_base > y_hi);
         self.yaw_segment(&f_lo, &f_hi, y)
     }
 
@@ -459,7 +479,8 @@ impl RotorAllocator {
     /// `0 <= F <= F_max`, solved exactly by visiting its vertices: a vertex has three basic
     /// rotors whose forces solve the 3x3 system, the others at a bound. At most
     /// `C(6,3) * 2^3 = 160` candidates, each a 3x3 product with the basis inverse (one inverse
-    /// per basis). Only the fallback of phase 2 calls it.
+    /// per basis). Only the bisection path calls it (rotor sets whose 4-D zonotope is not
+    /// full-dimensional) and the test of the face solves.
     fn yaw_extremes(&self, k: &[f32; 3]) -> Option<([f32; 6], [f32; 6])> {
         const ROWS: [usize; 3] = [0, 1, 3];
         let slack = 1e-5 * self.f_max;
@@ -1091,6 +1112,66 @@ mod tests {
             }
         }
         std::println!("exact searches better than the bisection in {better}/16000");
+    }
+
+    /// The ends of the reachable yaw interval and their forces, read off the faces of the 4-D
+    /// zonotope, agree with the linear programme's vertex search (`yaw_extremes`, which the
+    /// bisection path keeps): the same extreme yaws, and forces inside the bounds that give
+    /// the point exactly, for healthy, failed and weakened rotors (faces spanned by four
+    /// rotors included: `g1 + g4 = g2 + g5 = g3 + g6`).
+    #[test]
+    fn yaw_ends_from_faces_match_the_vertex_search() {
+        let mut rng = Rng(0x0fac_e5ee_d000_0011);
+        for e in [
+            [1.0; 6],
+            [0.0, 1.0, 1.0, 1.0, 1.0, 1.0],
+            [1.0, 1.0, 1.0, 1.0, 0.0, 1.0],
+            [1.0, 0.6, 1.0, 1.0, 0.8, 1.0],
+        ] {
+            let mut al = alloc();
+            al.set_effectiveness(e);
+            assert!(al.z4.full);
+            for _ in 0..3000 {
+                let f: [f32; 6] = core::array::from_fn(|i| {
+                    let x = rng.next();
+                    if e[i] == 0.0 || x < 0.2 {
+                        0.0
+                    } else if x > 0.8 {
+                        15.0
+                    } else {
+                        15.0 * rng.next()
+                    }
+                });
+                let w = al.forward(&f);
+                let k = [w[0], w[1], w[3]];
+                let ((y_lo, face_lo), (y_hi, face_hi)) = al.z4.yaw_range(&k);
+                let Some((v_lo, v_hi)) = al.yaw_extremes(&k) else {
+                    panic!("{e:?} {f:?}: a witness exists, the vertex search found none");
+                };
+                let tol = 2e-4 * (1.0 + fabsf(w[2]));
+                assert!(w[2] >= y_lo - tol && w[2] <= y_hi + tol, "{e:?} {f:?}");
+                for (y, face, v) in [(y_lo, face_lo, v_lo), (y_hi, face_hi, v_hi)] {
+                    let yv = al.row(2, &v);
+                    assert!(fabsf(y - yv) <= tol, "{e:?} {f:?}: face {y}, vertex {yv}");
+                    let face = face.expect("a full zonotope bounds yaw");
+                    let q = [k[0], k[1], y, k[2]];
+                    let ff = al.z4.face_forces(&q, face).expect("regular face");
+                    assert!(ff.iter().all(|&v| (0.0..=15.0).contains(&v)), "{ff:?}");
+                    for i in 0..6 {
+                        if e[i] == 0.0 {
+                            assert_eq!(ff[i], 0.0);
+                        }
+                    }
+                    let back = al.forward(&ff);
+                    for r in 0..4 {
+                        assert!(
+                            fabsf(back[r] - q[r]) <= 2e-4 * (1.0 + fabsf(q[r])),
+                            "{e:?} {f:?}: face {face:?} {q:?} -> {ff:?} gives {back:?}"
+                        );
+                    }
+                }
+            }
+        }
     }
 
     #[test]

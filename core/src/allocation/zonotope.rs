@@ -14,13 +14,18 @@
 //! - membership `x in Z` (every slab);
 //! - the exit of a ray `o + s d` from a point `o` of `Z`: `s* = min` over the slabs of the
 //!   distance to the slab's face along `d` (an exact line search, one division per slab);
-//! - the yaw interval `[U3_lo, U3_hi]` at fixed `[U1, U2, U4]` (the 4-D slabs cut by a line);
+//! - the yaw interval `[U3_lo, U3_hi]` at fixed `[U1, U2, U4]` (the 4-D slabs cut by a line)
+//!   and the face each end lies on;
 //! - the forces at a boundary point (3-D): on the face with outer normal `n` every rotor with
 //!   `n . g_k > 0` is at `F_max`, every one with `n . g_k < 0` at 0, and the two that span the
 //!   face solve the rest (no three columns of (6)'s roll, pitch, thrust rows are coplanar: the
 //!   rotors sit on a circle). Any point of `Z` then gets its forces from the ray through it from
 //!   the centre `F = F_max / 2`: `F = F_c + (F_q - F_c) / t` with `q = c + t (x - c)` the exit
 //!   point, a convex combination of two force vectors inside the box.
+//! - the forces at a point of a 4-D face the same way: the rotors off the face at a bound,
+//!   those spanning it by a 3x3 solve. In 4-D four columns of (6) can span one face (the sums
+//!   `a1 + a4 = a2 + a5 = a3 + a6` are all `[0, 0, 0, 2]`); the forces on such a face form a
+//!   segment, and its point of least norm inside the bounds is taken.
 
 use crate::math::clamp;
 use libm::{fabsf, sqrtf};
@@ -276,23 +281,107 @@ impl Zonotope<4, 20> {
     }
 
     /// The yaw torques `U3` with `[k0, k1, U3, k2]` in `Z` (`k = [U1, U2, U4]`), as
-    /// `(U3_lo, U3_hi)`; for `k` itself just outside by rounding, the slabs that exclude it are
-    /// read as passing through it.
-    pub(super) fn yaw_range(&self, k: &[f32; 3]) -> (f32, f32) {
-        let (mut lo, mut hi) = (f32::NEG_INFINITY, f32::INFINITY);
+    /// `(U3_lo, U3_hi)`, each with the face it lies on (`None`: unbounded that way, which a
+    /// full-dimensional `Z` never is). For `k` just outside the projection of `Z` by rounding
+    /// the interval is empty (`U3_lo > U3_hi`) by as much; the caller decides.
+    pub(super) fn yaw_range(&self, k: &[f32; 3]) -> ((f32, Option<Face>), (f32, Option<Face>)) {
+        let mut lo = (f32::NEG_INFINITY, None);
+        let mut hi = (f32::INFINITY, None);
         for m in 0..20 {
             let n = self.n[m];
             let p = n[0] * k[0] + n[1] * k[1] + n[3] * k[2];
-            let (a, b) = ((-self.lo[m] - p).min(0.0), (self.hi[m] - p).max(0.0));
-            if n[2] > 0.0 {
-                lo = lo.max(a / n[2]);
-                hi = hi.min(b / n[2]);
+            let (a, b) = (-self.lo[m] - p, self.hi[m] - p);
+            // `a` bounds `n . x` from below (the `-n` face), `b` from above (the `n` face).
+            let (l, h) = if n[2] > 0.0 {
+                ((a / n[2], (m, true)), (b / n[2], (m, false)))
             } else if n[2] < 0.0 {
-                lo = lo.max(b / n[2]);
-                hi = hi.min(a / n[2]);
+                ((b / n[2], (m, false)), (a / n[2], (m, true)))
+            } else {
+                continue;
+            };
+            if l.0 > lo.0 {
+                lo = (l.0, Some(l.1));
+            }
+            if h.0 < hi.0 {
+                hi = (h.0, Some(h.1));
             }
         }
         (lo, hi)
+    }
+
+    /// The forces that give the point `q` of face `face` (4-D; module doc): the rotors off the
+    /// face at the bound its normal points to, the face's own rotors from the 3x3 minor of
+    /// their columns that leaves out the row of the largest `|n_r|` (the best-conditioned one;
+    /// on the face's hyperplane the fourth row follows). Three generators of (6) with yaw are
+    /// never dependent, but four can lie on one face (`g1 + g4 = g2 + g5 = g3 + g6` before
+    /// effectiveness): then the forces on the face form a segment, and the one of least norm
+    /// inside the bounds is taken. `None` when the minor is singular (a degenerate face).
+    pub(super) fn face_forces(&self, q: &[f32; 4], face: Face) -> Option<[f32; 6]> {
+        let (m, neg) = face;
+        let m = m.min(19);
+        let sign = if neg { -1.0 } else { 1.0 };
+        let n = self.n[m].map(|v| sign * v);
+        let set = self.sets[m].map(|i| usize::from(i).min(5));
+        let mut skip = 0;
+        for r in 1..4 {
+            if fabsf(n[r]) > fabsf(n[skip]) {
+                skip = r;
+            }
+        }
+        let rows: [usize; 3] = core::array::from_fn(|d| if d < skip { d } else { d + 1 });
+        let minor = |v: &[f32; 4]| rows.map(|d| v[d.min(3)]);
+        let mut f = [0.0f32; 6];
+        let mut r = *q;
+        let mut extra = None;
+        for k in 0..6 {
+            if set.contains(&k) {
+                continue;
+            }
+            let gk = self.g[k];
+            let p = dot(&n, &gk);
+            let size = norm(&gk);
+            if size > 0.0 && fabsf(p) <= DEGENERATE * size {
+                extra = Some(k); // a fourth generator on the face
+            } else if p > 0.0 {
+                f[k] = self.f_max;
+                for d in 0..4 {
+                    r[d] -= self.f_max * gk[d];
+                }
+            }
+        }
+        let inv = super::inverse3(set.map(|i| minor(&self.g[i])))?;
+        let solve = |b: [f32; 3]| -> [f32; 3] {
+            core::array::from_fn(|j| inv[j][0] * b[0] + inv[j][1] * b[1] + inv[j][2] * b[2])
+        };
+        let x = solve(minor(&r));
+        // With a fourth generator `l`: forces `x - t w` on the set and `t` on `l`.
+        let (w, t) = match extra {
+            None => ([0.0; 3], 0.0),
+            Some(l) => {
+                let w = solve(minor(&self.g[l]));
+                let (mut t_lo, mut t_hi) = (0.0f32, self.f_max);
+                for a in 0..3 {
+                    let (p, q) = (x[a] / w[a], (x[a] - self.f_max) / w[a]);
+                    if w[a] > 0.0 {
+                        (t_lo, t_hi) = (t_lo.max(q), t_hi.min(p));
+                    } else if w[a] < 0.0 {
+                        (t_lo, t_hi) = (t_lo.max(p), t_hi.min(q));
+                    }
+                }
+                let t0 = dot(&x, &w) / (dot(&w, &w) + 1.0);
+                let t = if t_lo <= t_hi {
+                    clamp(t0, t_lo, t_hi)
+                } else {
+                    0.5 * (t_lo + t_hi) // empty by rounding only
+                };
+                f[l] = clamp(t, 0.0, self.f_max);
+                (w, t)
+            }
+        };
+        for (a, &i) in set.iter().enumerate() {
+            f[i] = clamp(x[a] - t * w[a], 0.0, self.f_max);
+        }
+        Some(f.map(|v| if v.is_finite() { v } else { 0.0 }))
     }
 }
 
