@@ -121,6 +121,12 @@ pub struct RotorAllocator {
     z3: Zonotope<3, 15>,
     /// The same with yaw, `[U1, U2, U3, U4]`.
     z4: Zonotope<4, 20>,
+    /// The working rotors (bit `i`: `e_i > 0`).
+    working: u8,
+    /// The eliminated Gram matrices of the working rotors over the rows of phase 1 and of all
+    /// four (every redistribution's first round; rebuilt with the effectiveness).
+    gram_g1: Eliminated,
+    gram_all: Eliminated,
 }
 
 impl RotorAllocator {
@@ -137,13 +143,27 @@ impl RotorAllocator {
             [1.0; 6],
         ];
         let eff = [1.0; 6];
-        RotorAllocator {
+        let mut al = RotorAllocator {
             a,
             eff,
             f_max: p.f_max,
             z3: Self::zonotope3(&a, &eff, p.f_max),
             z4: Self::zonotope4(&a, &eff, p.f_max),
-        }
+            working: 0,
+            gram_g1: Eliminated::EMPTY,
+            gram_all: Eliminated::EMPTY,
+        };
+        al.rebuild_grams();
+        al
+    }
+
+    /// The working-rotor mask and its Gram matrices, after the effectiveness changed.
+    fn rebuild_grams(&mut self) {
+        self.working = (0..6)
+            .filter(|&i| self.eff[i] > 0.0)
+            .fold(0u8, |mask, i| mask | 1 << i);
+        self.gram_g1 = self.gram(&G1, self.working);
+        self.gram_all = self.gram(&ALL, self.working);
     }
 
     fn zonotope3(a: &[[f32; 6]; 4], eff: &[f32; 6], f_max: f32) -> Zonotope<3, 15> {
@@ -172,6 +192,7 @@ impl RotorAllocator {
         }
         self.z3 = Self::zonotope3(&self.a, &self.eff, self.f_max);
         self.z4 = Self::zonotope4(&self.a, &self.eff, self.f_max);
+        self.rebuild_grams();
     }
 
     /// The current effectiveness.
@@ -569,6 +590,24 @@ impl RotorAllocator {
         best.map(|(_, f_lo, _, f_hi)| (f_lo, f_hi))
     }
 
+    /// The eliminated Gram matrix `A_free A_free^T` over the rows `rows` of `A diag(e)`, the
+    /// free rotors the bits of `free`.
+    fn gram<const R: usize>(&self, rows: &[usize; R], free: u8) -> Eliminated {
+        let mut m = [[0.0f32; 4]; 4];
+        for a in 0..R {
+            for b in 0..R {
+                m[a][b] = (0..6)
+                    .filter(|&i| free & (1 << i) != 0)
+                    .map(|i| {
+                        let ei = self.eff[i];
+                        self.a[rows[a]][i] * ei * self.a[rows[b]][i] * ei
+                    })
+                    .sum();
+            }
+        }
+        Eliminated::new::<R>(m)
+    }
+
     /// Redistributed pseudo-inverse over the rows `rows` of `A diag(e)` for `target`.
     /// Returns the forces (always inside the bounds) and whether they meet `target` exactly.
     /// `cache` keeps the eliminated Gram matrix of each set of free rotors met so far with
@@ -601,21 +640,15 @@ impl RotorAllocator {
             let free = (0..6)
                 .filter(|&i| fixed[i].is_none())
                 .fold(0u8, |mask, i| mask | 1 << i);
-            let gram = cache.get(free, || {
-                let mut m = [[0.0f32; 4]; 4];
-                for a in 0..R {
-                    for b in 0..R {
-                        m[a][b] = (0..6)
-                            .filter(|&i| fixed[i].is_none())
-                            .map(|i| {
-                                let ei = self.eff[i];
-                                self.a[rows[a]][i] * ei * self.a[rows[b]][i] * ei
-                            })
-                            .sum();
-                    }
-                }
-                Eliminated::new::<R>(m)
-            });
+            // The first round's set (every working rotor free) was eliminated with the
+            // effectiveness.
+            let gram = if free == self.working && rows[..] == G1[..] {
+                self.gram_g1
+            } else if free == self.working && rows[..] == ALL[..] {
+                self.gram_all
+            } else {
+                cache.get(free, || self.gram(rows, free))
+            };
             let Some(y) = gram.solve::<R>(t) else {
                 // free rotors no longer span the rows: keep the fixed ones, report not exact
                 for i in 0..6 {
@@ -692,7 +725,7 @@ const GRAM_CACHE: usize = 8;
 /// the entries below the diagonal hold the row multipliers (swapped with their rows, as in
 /// LAPACK's `getrf`). The same operations as eliminating the matrix and the right-hand side
 /// together, so the same bits.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 struct Eliminated {
     lu: [[f32; 4]; 4],
     /// Row swapped into place at each column.
@@ -952,6 +985,38 @@ mod tests {
                 assert_eq!(shared.1, fresh.1);
             }
             assert!(all.entries.is_full(), "the test must reach eviction");
+        }
+    }
+
+    /// The Gram matrices precomputed with the effectiveness change the cost, never the
+    /// result: the same bits as an allocator that eliminates every round's matrix itself.
+    #[test]
+    fn precomputed_grams_never_change_a_result() {
+        let mut rng = Rng(0x9a11_0c8e_d000_0003);
+        for e in [
+            [1.0; 6],
+            [0.0, 1.0, 1.0, 1.0, 1.0, 1.0],
+            [1.0, 0.6, 1.0, 1.0, 0.8, 1.0],
+        ] {
+            let mut al = alloc();
+            al.set_effectiveness(e);
+            let mut plain = al;
+            plain.working = 0xff; // no free set matches: every round eliminates its own
+            for _ in 0..3000 {
+                let k = 3.0 * rng.next();
+                let u = [
+                    k * 15.0 * (rng.next() - 0.5),
+                    k * 15.0 * (rng.next() - 0.5),
+                    k * 3.0 * (rng.next() - 0.5),
+                    100.0 * rng.next(),
+                ];
+                let (a, b) = (al.allocate(&u), plain.allocate(&u));
+                assert_eq!(
+                    a.forces.map(f32::to_bits),
+                    b.forces.map(f32::to_bits),
+                    "{u:?}"
+                );
+            }
         }
     }
 
