@@ -275,8 +275,7 @@ impl RotorAllocator {
         if !self.z3.full {
             return self.prioritized_bisection(u);
         }
-        let mut g1 = GramCache::new();
-        let (base, kept, end) = self.phase1(u, &mut g1);
+        let (base, kept, end) = self.phase1(u);
         if end == End::Boundary {
             // On the boundary of the roll/pitch/thrust set the forces are unique (module doc of
             // `zonotope`), so is the yaw: nothing is left to give.
@@ -285,7 +284,6 @@ impl RotorAllocator {
         if !self.z4.full {
             return self.phase2_lp(u, base, &kept);
         }
-        let mut all = GramCache::new();
         if u[2] == 0.0 && fabsf(self.row(2, &base)) <= YAW_TOL {
             return base;
         }
@@ -293,7 +291,7 @@ impl RotorAllocator {
         // zonotope cannot be met, so no redistribution is tried for it.
         let x = [kept[0], kept[1], u[2], kept[2]];
         if self.z4.contains(&x) {
-            let (f, ok) = self.rpi(&ALL, &x, &mut all);
+            let (f, ok) = self.rpi(&ALL, &x, None);
             if ok {
                 return f;
             }
@@ -328,11 +326,11 @@ impl RotorAllocator {
 
     /// Phase 1 (roll, pitch, thrust) with exact line searches: the forces, the `[U1, U2, U4]`
     /// they give, and where that point lies.
-    fn phase1(&self, u: &[f32; 4], g1: &mut GramCache) -> ([f32; 6], [f32; 3], End) {
+    fn phase1(&self, u: &[f32; 4]) -> ([f32; 6], [f32; 3], End) {
         let p = [u[0], u[1], u[3]];
         let z = &self.z3;
         if z.contains(&p) {
-            let (f, ok) = self.rpi(&G1, &p, g1);
+            let (f, ok) = self.rpi(&G1, &p, None);
             if ok {
                 return (f, p, End::Exact);
             }
@@ -357,7 +355,7 @@ impl RotorAllocator {
         };
         if s >= 1.0 {
             let kept = [r, pt, u[3]];
-            let (f, ok) = self.rpi(&G1, &kept, g1);
+            let (f, ok) = self.rpi(&G1, &kept, None);
             let f = if ok { f } else { z.forces(&kept) };
             return (f, kept, End::Interior);
         }
@@ -408,27 +406,31 @@ impl RotorAllocator {
     }
 
     /// The bisection search (3 x 10 steps): for rotor sets whose zonotopes are not
-    /// full-dimensional, and the reference the exact searches are tested against.
+    /// full-dimensional, and the reference the exact searches are tested against. Out of line,
+    /// like [`Self::phase2_lp`]: their Gram caches (0.6 KB each) stay off the stack of the
+    /// exact searches.
+    #[inline(never)]
     fn prioritized_bisection(&self, u: &[f32; 4]) -> [f32; 6] {
         let mut g1 = GramCache::new();
         // Phase 1: roll, pitch, thrust.
-        let (mut base, exact) = self.rpi(&G1, &[u[0], u[1], u[3]], &mut g1);
+        let (mut base, exact) = self.rpi(&G1, &[u[0], u[1], u[3]], Some(&mut g1));
         let mut kept = [u[0], u[1], u[3]];
         if !exact {
             let cap = self.capacity();
             let t_mid = 0.5 * cap;
             // 1a: the largest roll/pitch scale feasible at mid thrust.
             let mut beta = 1.0;
-            let (f_mid, ok_mid) = self.rpi(&G1, &[u[0], u[1], t_mid], &mut g1);
+            let (f_mid, ok_mid) = self.rpi(&G1, &[u[0], u[1], t_mid], Some(&mut g1));
             let mut best = f_mid;
             if !ok_mid {
-                let (f0, ok0) = self.rpi(&G1, &[0.0, 0.0, t_mid], &mut g1);
+                let (f0, ok0) = self.rpi(&G1, &[0.0, 0.0, t_mid], Some(&mut g1));
                 best = f0;
                 let (mut lo, mut hi) = (0.0f32, 1.0f32);
                 if ok0 {
                     for _ in 0..BISECTION_STEPS {
                         let mid = 0.5 * (lo + hi);
-                        let (f, ok) = self.rpi(&G1, &[mid * u[0], mid * u[1], t_mid], &mut g1);
+                        let (f, ok) =
+                            self.rpi(&G1, &[mid * u[0], mid * u[1], t_mid], Some(&mut g1));
                         if ok {
                             lo = mid;
                             best = f;
@@ -442,14 +444,15 @@ impl RotorAllocator {
             // 1b: move thrust from mid towards the request as far as roll/pitch allow.
             let (r, p) = (beta * u[0], beta * u[1]);
             let (mut lo, mut hi) = (0.0f32, 1.0f32); // fraction of the way t_mid -> u4
-            let (f_full, ok_full) = self.rpi(&G1, &[r, p, u[3]], &mut g1);
+            let (f_full, ok_full) = self.rpi(&G1, &[r, p, u[3]], Some(&mut g1));
             if ok_full {
                 best = f_full;
                 lo = 1.0;
             } else {
                 for _ in 0..BISECTION_STEPS {
                     let mid = 0.5 * (lo + hi);
-                    let (f, ok) = self.rpi(&G1, &[r, p, t_mid + mid * (u[3] - t_mid)], &mut g1);
+                    let (f, ok) =
+                        self.rpi(&G1, &[r, p, t_mid + mid * (u[3] - t_mid)], Some(&mut g1));
                     if ok {
                         lo = mid;
                         best = f;
@@ -466,12 +469,13 @@ impl RotorAllocator {
 
     /// Phase 2 of the bisection search: yaw with what is left, the reachable yaw interval
     /// from the vertices of its linear programme.
+    #[inline(never)]
     fn phase2_lp(&self, u: &[f32; 4], base: [f32; 6], kept: &[f32; 3]) -> [f32; 6] {
         let mut all = GramCache::new();
         if u[2] == 0.0 && fabsf(self.row(2, &base)) <= YAW_TOL {
             return base;
         }
-        let (f, ok) = self.rpi(&ALL, &[kept[0], kept[1], u[2], kept[2]], &mut all);
+        let (f, ok) = self.rpi(&ALL, &[kept[0], kept[1], u[2], kept[2]], Some(&mut all));
         if ok {
             return f;
         }
@@ -481,7 +485,7 @@ impl RotorAllocator {
         // the range holds it.
         let (f_lo, f_hi) = self.yaw_ends(kept, &base);
         let y = clamp(u[2], self.row(2, &f_lo), self.row(2, &f_hi));
-        let (f, ok) = self.rpi(&ALL, &[kept[0], kept[1], y, kept[2]], &mut all);
+        let (f, ok) = self.rpi(&ALL, &[kept[0], kept[1], y, kept[2]], Some(&mut all));
         if ok {
             return f;
         }
@@ -611,12 +615,13 @@ impl RotorAllocator {
     /// Redistributed pseudo-inverse over the rows `rows` of `A diag(e)` for `target`.
     /// Returns the forces (always inside the bounds) and whether they meet `target` exactly.
     /// `cache` keeps the eliminated Gram matrix of each set of free rotors met so far with
-    /// these `rows` (the searches of `prioritized` meet the same few sets again and again).
+    /// these `rows` (the bisection search meets the same few sets again and again; the exact
+    /// searches never meet one twice and pass none).
     fn rpi<const R: usize>(
         &self,
         rows: &[usize; R],
         target: &[f32; R],
-        cache: &mut GramCache,
+        mut cache: Option<&mut GramCache>,
     ) -> ([f32; 6], bool) {
         // fixed[i] = Some(force) for failed rotors and rotors clamped at a bound
         let mut fixed: [Option<f32>; 6] = [None; 6];
@@ -646,8 +651,10 @@ impl RotorAllocator {
                 self.gram_g1
             } else if free == self.working && rows[..] == ALL[..] {
                 self.gram_all
+            } else if let Some(c) = cache.as_deref_mut() {
+                c.get(free, || self.gram(rows, free))
             } else {
-                cache.get(free, || self.gram(rows, free))
+                self.gram(rows, free)
             };
             let Some(y) = gram.solve::<R>(t) else {
                 // free rotors no longer span the rows: keep the fixed ones, report not exact
@@ -717,7 +724,9 @@ impl RotorAllocator {
 /// trial solves meet the same few sets again and again: measured on the Cortex-M4F's 300
 /// desaturating demands (`allocation_worst`, max instructions, when every allocation used it,
 /// at 3014120): 4 kept 171 k, 8 104 k, 16 93 k, none 196 k; each 8 entries cost ~0.6 KB of
-/// stack. The exact searches redistribute at most once per phase, so they never reuse one.
+/// stack. The exact searches redistribute at most once per phase, so they never reuse one and
+/// keep none (the firmware build zeroed each cache's 616 bytes, about 220 instructions, and
+/// copied every entry in and out).
 const GRAM_CACHE: usize = 8;
 
 /// The `N x N` system in the top-left of `m` after Gaussian elimination with partial pivoting,
@@ -800,8 +809,7 @@ impl Eliminated {
 }
 
 /// The [`Eliminated`] Gram matrices of one allocation, by set of free rotors (bit `i` = rotor
-/// `i` free). Starts empty without touching its storage (`heapless::Vec`), so a feasible
-/// allocation, which never reuses an entry, pays almost nothing for it.
+/// `i` free); only the bisection search keeps one.
 struct GramCache {
     entries: heapless::Vec<(u8, Eliminated), GRAM_CACHE>,
     next: usize,
@@ -975,12 +983,12 @@ mod tests {
                     120.0 * rng.next(),
                 ];
                 let t4 = [t3[0], t3[1], 0.3 * s * (rng.next() - 0.5), t3[2]];
-                let shared = al.rpi(&[0, 1, 3], &t3, &mut g1);
-                let fresh = al.rpi(&[0, 1, 3], &t3, &mut GramCache::new());
+                let shared = al.rpi(&[0, 1, 3], &t3, Some(&mut g1));
+                let fresh = al.rpi(&[0, 1, 3], &t3, None);
                 assert_eq!(shared.0.map(f32::to_bits), fresh.0.map(f32::to_bits));
                 assert_eq!(shared.1, fresh.1);
-                let shared = al.rpi(&[0, 1, 2, 3], &t4, &mut all);
-                let fresh = al.rpi(&[0, 1, 2, 3], &t4, &mut GramCache::new());
+                let shared = al.rpi(&[0, 1, 2, 3], &t4, Some(&mut all));
+                let fresh = al.rpi(&[0, 1, 2, 3], &t4, None);
                 assert_eq!(shared.0.map(f32::to_bits), fresh.0.map(f32::to_bits));
                 assert_eq!(shared.1, fresh.1);
             }
