@@ -69,6 +69,10 @@ enum End {
     Boundary,
 }
 
+/// A point whose exit along the roll/pitch request is within this fraction of the request
+/// is on the boundary (the rounding of a scale read off a slab is about `1e-7`).
+const ON_FACE: f32 = 1e-6;
+
 /// A yaw torque within this of the request counts as met (N m; the `saturated` tolerance of
 /// [`RotorAllocator::allocate`] at a zero request).
 const YAW_TOL: f32 = 1e-4;
@@ -116,6 +120,9 @@ pub struct RotorAllocator {
     a: [[f32; 6]; 4],
     /// Rotor effectiveness in `[0, 1]`.
     eff: [f32; 6],
+    /// `A diag(e)`, kept with the effectiveness: each entry is `a_ri * e_i`, so `b_ri * F_i`
+    /// has the bits of `a_ri * e_i * F_i`.
+    b: [[f32; 6]; 4],
     f_max: f32,
     /// The wrenches `[U1, U2, U4]` the rotors can give (rebuilt with the effectiveness).
     z3: Zonotope<3, 15>,
@@ -146,6 +153,7 @@ impl RotorAllocator {
         let mut al = RotorAllocator {
             a,
             eff,
+            b: a,
             f_max: p.f_max,
             z3: Self::zonotope3(&a, &eff, p.f_max),
             z4: Self::zonotope4(&a, &eff, p.f_max),
@@ -153,12 +161,18 @@ impl RotorAllocator {
             gram_g1: Eliminated::EMPTY,
             gram_all: Eliminated::EMPTY,
         };
-        al.rebuild_grams();
+        al.rebuild_effective();
         al
     }
 
-    /// The working-rotor mask and its Gram matrices, after the effectiveness changed.
-    fn rebuild_grams(&mut self) {
+    /// `A diag(e)`, the working-rotor mask and its Gram matrices, after the effectiveness
+    /// changed.
+    fn rebuild_effective(&mut self) {
+        for r in 0..4 {
+            for i in 0..6 {
+                self.b[r][i] = self.a[r][i] * self.eff[i];
+            }
+        }
         self.working = (0..6)
             .filter(|&i| self.eff[i] > 0.0)
             .fold(0u8, |mask, i| mask | 1 << i);
@@ -192,7 +206,7 @@ impl RotorAllocator {
         }
         self.z3 = Self::zonotope3(&self.a, &self.eff, self.f_max);
         self.z4 = Self::zonotope4(&self.a, &self.eff, self.f_max);
-        self.rebuild_grams();
+        self.rebuild_effective();
     }
 
     /// The current effectiveness.
@@ -214,7 +228,7 @@ impl RotorAllocator {
     pub fn forward(&self, f: &[f32; 6]) -> [f32; 4] {
         let mut u = [0.0; 4];
         for (r, ur) in u.iter_mut().enumerate() {
-            *ur = (0..6).map(|i| self.a[r][i] * self.eff[i] * f[i]).sum();
+            *ur = (0..6).map(|i| self.b[r][i] * f[i]).sum();
         }
         u
     }
@@ -346,21 +360,37 @@ impl RotorAllocator {
             0.0
         };
         let (r, pt) = (beta * u[0], beta * u[1]);
-        // 1b: thrust from mid towards the request as far as roll/pitch allow.
+        // 1b: thrust from mid towards the request as far as roll/pitch allow. `q0` is in `Z`
+        // (to rounding, which the exit reads as on the boundary) whenever the centre line is.
         let q0 = [r, pt, t_mid];
-        let s = if z.contains(&q0) {
-            clamp(z.exit(&q0, &[0.0, 0.0, u[3] - t_mid]).0, 0.0, 1.0)
+        let (s, face) = if z.contains(&o) {
+            let (s, face) = z.exit(&q0, &[0.0, 0.0, u[3] - t_mid]);
+            (clamp(s, 0.0, 1.0), face)
         } else {
-            0.0
+            (0.0, None)
         };
         if s >= 1.0 {
             let kept = [r, pt, u[3]];
+            if beta < 1.0 {
+                // Roll/pitch scaled to the boundary at mid thrust and still reachable at the
+                // requested thrust: on a face parallel to the thrust axis, the forces are
+                // unique and read off it (a redistribution mostly misses boundary points).
+                let (s2, face2) = z.exit(&kept, &[u[0], u[1], 0.0]);
+                if let (true, Some(face2)) = (s2 <= ON_FACE, face2) {
+                    return (z.face_forces(&kept, face2), kept, End::Boundary);
+                }
+            }
             let (f, ok) = self.rpi(&G1, &kept, None);
             let f = if ok { f } else { z.forces(&kept) };
             return (f, kept, End::Interior);
         }
         let kept = [r, pt, t_mid + s * (u[3] - t_mid)];
-        (z.forces(&kept), kept, End::Boundary)
+        // On the face the thrust search stopped at.
+        let f = match face {
+            Some(face) if s > 0.0 => z.face_forces(&kept, face),
+            _ => z.forces(&kept),
+        };
+        (f, kept, End::Boundary)
     }
 
     /// The thrust all working rotors give at `F_max`.
@@ -493,7 +523,7 @@ impl RotorAllocator {
     }
     /// Row `r` of the forward map (6) with the current effectiveness, applied to `f`.
     fn row(&self, r: usize, f: &[f32; 6]) -> f32 {
-        (0..6).map(|i| self.a[r][i] * self.eff[i] * f[i]).sum()
+        (0..6).map(|i| self.b[r][i] * f[i]).sum()
     }
 
     /// The forces of least and of greatest yaw torque `U3` among those that give exactly
@@ -514,7 +544,7 @@ impl RotorAllocator {
         // in the firmware (`benches/mcu/check-panics.sh`). The same bits.
         let col = |i: usize| {
             let i = i.min(5);
-            ROWS.map(|r| self.a[r][i] * self.eff[i])
+            ROWS.map(|r| self.b[r][i])
         };
         let mut best: Option<(f32, [f32; 6], f32, [f32; 6])> = None;
         for b0 in 0..6 {
@@ -603,8 +633,9 @@ impl RotorAllocator {
                 m[a][b] = (0..6)
                     .filter(|&i| free & (1 << i) != 0)
                     .map(|i| {
-                        let ei = self.eff[i];
-                        self.a[rows[a]][i] * ei * self.a[rows[b]][i] * ei
+                        // (a e) a e, in the order of the product as written before `b`: the
+                        // same bits
+                        self.b[rows[a]][i] * self.a[rows[b]][i] * self.eff[i]
                     })
                     .sum();
             }
@@ -637,7 +668,7 @@ impl RotorAllocator {
             for k in 0..R {
                 let r = rows[k];
                 let fixed_part: f32 = (0..6)
-                    .filter_map(|i| fixed[i].map(|v| self.a[r][i] * self.eff[i] * v))
+                    .filter_map(|i| fixed[i].map(|v| self.b[r][i] * v))
                     .sum();
                 t[k] = target[k] - fixed_part;
             }
@@ -666,9 +697,7 @@ impl RotorAllocator {
             for i in 0..6 {
                 f[i] = match fixed[i] {
                     Some(v) => v,
-                    None => (0..R)
-                        .map(|k| self.a[rows[k]][i] * self.eff[i] * y[k])
-                        .sum(),
+                    None => (0..R).map(|k| self.b[rows[k]][i] * y[k]).sum(),
                 };
             }
             // worst bound violation among free rotors
@@ -696,7 +725,7 @@ impl RotorAllocator {
                     // target: only a met target counts.
                     let met = (0..R).all(|k| {
                         let r = rows[k];
-                        let got: f32 = (0..6).map(|i| self.a[r][i] * self.eff[i] * f[i]).sum();
+                        let got: f32 = (0..6).map(|i| self.b[r][i] * f[i]).sum();
                         fabsf(got - target[k]) <= 1e-4 * (1.0 + fabsf(target[k]))
                     });
                     for v in f.iter_mut() {
