@@ -69,10 +69,6 @@ enum End {
     Boundary,
 }
 
-/// A point whose exit along the roll/pitch request is within this fraction of the request
-/// is on the boundary (the rounding of a scale read off a slab is about `1e-7`).
-const ON_FACE: f32 = 1e-6;
-
 /// A yaw torque within this of the request counts as met (N m; the `saturated` tolerance of
 /// [`RotorAllocator::allocate`] at a zero request).
 const YAW_TOL: f32 = 1e-4;
@@ -134,6 +130,10 @@ pub struct RotorAllocator {
     /// four (every redistribution's first round; rebuilt with the effectiveness).
     gram_g1: Eliminated,
     gram_all: Eliminated,
+    /// Half the thrust of all working rotors at `F_max`, and whether `[0, 0, t_mid]` is in the
+    /// roll/pitch/thrust zonotope (phase 1's search starts there).
+    t_mid: f32,
+    mid_inside: bool,
 }
 
 impl RotorAllocator {
@@ -160,13 +160,15 @@ impl RotorAllocator {
             working: 0,
             gram_g1: Eliminated::EMPTY,
             gram_all: Eliminated::EMPTY,
+            t_mid: 0.0,
+            mid_inside: false,
         };
         al.rebuild_effective();
         al
     }
 
-    /// `A diag(e)`, the working-rotor mask and its Gram matrices, after the effectiveness
-    /// changed.
+    /// `A diag(e)`, the working-rotor mask, its Gram matrices and phase 1's mid thrust, after
+    /// the effectiveness changed (the zonotopes already rebuilt).
     fn rebuild_effective(&mut self) {
         for r in 0..4 {
             for i in 0..6 {
@@ -178,6 +180,8 @@ impl RotorAllocator {
             .fold(0u8, |mask, i| mask | 1 << i);
         self.gram_g1 = self.gram(&G1, self.working);
         self.gram_all = self.gram(&ALL, self.working);
+        self.t_mid = 0.5 * self.capacity();
+        self.mid_inside = self.z3.contains(&[0.0, 0.0, self.t_mid]);
     }
 
     fn zonotope3(a: &[[f32; 6]; 4], eff: &[f32; 6], f_max: f32) -> Zonotope<3, 15> {
@@ -351,19 +355,20 @@ impl RotorAllocator {
             // Reachable, but the redistribution missed the forces: the ray from the centre.
             return (z.forces(&p), p, End::Interior);
         }
-        let t_mid = 0.5 * self.capacity();
+        let t_mid = self.t_mid;
         // 1a: the largest roll/pitch scale feasible at mid thrust.
         let o = [0.0, 0.0, t_mid];
-        let beta = if z.contains(&o) {
-            clamp(z.exit(&o, &[u[0], u[1], 0.0]).0, 0.0, 1.0)
+        let (beta, face_a) = if self.mid_inside {
+            let (beta, face) = z.exit(&o, &[u[0], u[1], 0.0]);
+            (clamp(beta, 0.0, 1.0), face)
         } else {
-            0.0
+            (0.0, None)
         };
         let (r, pt) = (beta * u[0], beta * u[1]);
         // 1b: thrust from mid towards the request as far as roll/pitch allow. `q0` is in `Z`
         // (to rounding, which the exit reads as on the boundary) whenever the centre line is.
         let q0 = [r, pt, t_mid];
-        let (s, face) = if z.contains(&o) {
+        let (s, face) = if self.mid_inside {
             let (s, face) = z.exit(&q0, &[0.0, 0.0, u[3] - t_mid]);
             (clamp(s, 0.0, 1.0), face)
         } else {
@@ -371,13 +376,13 @@ impl RotorAllocator {
         };
         if s >= 1.0 {
             let kept = [r, pt, u[3]];
-            if beta < 1.0 {
+            if let (true, Some(fa)) = (beta < 1.0, face_a) {
                 // Roll/pitch scaled to the boundary at mid thrust and still reachable at the
-                // requested thrust: on a face parallel to the thrust axis, the forces are
-                // unique and read off it (a redistribution mostly misses boundary points).
-                let (s2, face2) = z.exit(&kept, &[u[0], u[1], 0.0]);
-                if let (true, Some(face2)) = (s2 <= ON_FACE, face2) {
-                    return (z.face_forces(&kept, face2), kept, End::Boundary);
+                // requested thrust: still on that face when it is parallel to the thrust axis;
+                // the forces are then unique and read off it (a redistribution mostly misses
+                // boundary points).
+                if z.on_face(&kept, fa) {
+                    return (z.face_forces(&kept, fa), kept, End::Boundary);
                 }
             }
             let (f, ok) = self.rpi(&G1, &kept, None);

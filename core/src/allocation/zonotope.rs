@@ -166,6 +166,14 @@ impl<const D: usize, const M: usize> Zonotope<D, M> {
         best
     }
 
+    /// True when `x` lies on face `face` (within the membership tolerance).
+    pub(super) fn on_face(&self, x: &[f32; D], face: Face) -> bool {
+        let (m, neg) = face;
+        let m = m.min(M - 1);
+        let bound = if neg { -self.lo[m] } else { self.hi[m] };
+        fabsf(dot(&self.n[m], x) - bound) <= self.tol
+    }
+
     /// `F_max / 2` on every working rotor: the forces of the centre.
     fn center_forces(&self) -> [f32; 6] {
         core::array::from_fn(|k| {
