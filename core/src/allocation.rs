@@ -109,6 +109,12 @@ pub struct Allocation {
     pub saturated: bool,
 }
 
+/// **Ours**: an effectiveness below this counts as a failed rotor (0). A rotor giving under
+/// 0.1 % of its force is of no use to the allocation, and columns scaled by much less (the
+/// fuzz target `step` found 5e-22) make its Gram matrices underflow to subnormals and its solves
+/// return NaN.
+pub const MIN_EFFECTIVENESS: f32 = 1e-3;
+
 /// The hexacopter rotor allocator.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RotorAllocator {
@@ -198,11 +204,12 @@ impl RotorAllocator {
         )
     }
 
-    /// Sets the rotor effectiveness (each clamped to `[0, 1]`, NaN = 0); 0 marks a failed
-    /// rotor, which then gets no force and the others take over.
+    /// Sets the rotor effectiveness (each clamped to `[0, 1]`; NaN and anything below
+    /// [`MIN_EFFECTIVENESS`] = 0); 0 marks a failed rotor, which then gets no force and the
+    /// others take over.
     pub fn set_effectiveness(&mut self, e: [f32; 6]) {
         for (d, s) in self.eff.iter_mut().zip(e) {
-            *d = if s.is_finite() {
+            *d = if s.is_finite() && s >= MIN_EFFECTIVENESS {
                 clamp(s, 0.0, 1.0)
             } else {
                 0.0
@@ -237,6 +244,22 @@ impl RotorAllocator {
         u
     }
 
+    /// Thrust `t` shared evenly by the `active` rotors, no torque: the best effort when roll,
+    /// pitch and thrust cannot all be controlled.
+    fn thrust_only(&self, t: f32, active: &[bool; 6]) -> [f32; 6] {
+        let mut f = [0.0; 6];
+        let cap: f32 = (0..6).map(|i| self.eff[i] * self.f_max).sum();
+        if cap > 0.0 {
+            let share = clamp(t / cap, 0.0, 1.0) * self.f_max;
+            for i in 0..6 {
+                if active[i] {
+                    f[i] = share;
+                }
+            }
+        }
+        f
+    }
+
     /// Allocates `u = [U1, U2, U3, U4]` to the six rotors (see the module doc for the method).
     /// Non-finite components are treated as 0 and reported as unallocated.
     pub fn allocate(&self, u: &[f32; 4]) -> Allocation {
@@ -250,19 +273,17 @@ impl RotorAllocator {
         let n_active = active.iter().filter(|&&a| a).count();
         let forces = if n_active < 3 {
             // Not enough rotors to control roll, pitch and thrust: best effort thrust only.
-            let mut f = [0.0; 6];
-            let cap: f32 = (0..6).map(|i| self.eff[i] * self.f_max).sum();
-            if cap > 0.0 {
-                let share = clamp(want[3] / cap, 0.0, 1.0) * self.f_max;
-                for i in 0..6 {
-                    if active[i] {
-                        f[i] = share;
-                    }
-                }
-            }
-            f
+            self.thrust_only(want[3], &active)
         } else {
-            self.prioritized(&want)
+            let f = self.prioritized(&want);
+            // The last guard of "never a non-finite command": should the solves lose every
+            // digit (they did on effectiveness of ~1e-22 before MIN_EFFECTIVENESS; fuzz/step),
+            // the thrust-only split stands in.
+            if f.iter().all(|x| x.is_finite()) {
+                f
+            } else {
+                self.thrust_only(want[3], &active)
+            }
         };
         let achieved = self.forward(&forces);
         let mut unallocated = [0.0; 4];
@@ -877,6 +898,33 @@ impl GramCache {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// fuzz/step's input: effectiveness of ~1e-22 on two rotors made every solve NaN, and the
+    /// safe command carried NaN forces. Below MIN_EFFECTIVENESS a rotor counts as failed.
+    #[test]
+    fn tiny_effectiveness_counts_as_failed_and_forces_stay_finite() {
+        let p = PhysicalParams::default();
+        let mut al = RotorAllocator::new(&p);
+        al.set_effectiveness([0.0, 0.0, 1.109932e-5, -0.867, 5.161607e-22, 5.16524e-22]);
+        assert_eq!(al.effectiveness(), [0.0; 6]);
+        for u in [[0.0, 0.0, 0.0, 35.0], [1.0, -2.0, 0.3, 50.0], [0.0; 4]] {
+            let a = al.allocate(&u);
+            assert!(
+                a.forces
+                    .iter()
+                    .all(|f| f.is_finite() && (0.0..=p.f_max).contains(f)),
+                "{a:?}"
+            );
+            assert!(a.achieved.iter().all(|x| x.is_finite()), "{a:?}");
+        }
+        al.set_effectiveness([1.0, 1.0, 1.0, 0.999e-3, 1e-3, 1.0]);
+        assert_eq!(al.effectiveness(), [1.0, 1.0, 1.0, 0.0, 1e-3, 1.0]);
+        assert!(al
+            .allocate(&[0.0, 0.0, 0.0, 35.0])
+            .forces
+            .iter()
+            .all(|f| f.is_finite()));
+    }
 
     /// Small deterministic generator (xorshift) so the test needs no dependency.
     struct Rng(u64);
