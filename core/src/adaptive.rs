@@ -104,6 +104,9 @@ pub struct AdaptiveModel {
     f7: [Fis4x3; 2],
     b: [Fis2x3; 4],
     last: LastGood,
+    /// The arm estimates of the last [`AdaptiveModel::arm_due`], written in place: 0.8 KB
+    /// kept off the step's stack (issue 11).
+    arm_est: ArmEstimate,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -163,6 +166,13 @@ impl AdaptiveModel {
                 b: [0.0; 4],
                 ok: [true; UNITS],
             },
+            arm_est: ArmEstimate {
+                f_corr: [0.0; 2],
+                b_corr: [0.0; 4],
+                w_f: [[0.0; 81]; 2],
+                w_b: [[0.0; 9]; 4],
+                ok: false,
+            },
         })
     }
 
@@ -214,16 +224,17 @@ impl AdaptiveModel {
         }
     }
 
-    /// Estimates of the arm at `(q, q_dot)`.
-    pub fn arm(&mut self, q: [f32; 2], qd: [f32; 2]) -> ArmEstimate {
+    /// Estimates of the arm at `(q, q_dot)`, written in place (the model keeps the latest).
+    pub fn arm(&mut self, q: [f32; 2], qd: [f32; 2]) -> &ArmEstimate {
         self.arm_due(q, qd, &[true; UNITS])
     }
 
     /// Estimates of the arm at `(q, q_dot)` with only the systems of the units marked in `due`
     /// evaluated ([`ARM_F`], `ARM_F + 1`, [`ARM_B`]); the others are held from their last
     /// evaluation, with an unspecified basis. `ok` is false when a system evaluated now failed
-    /// or a held one failed at its last evaluation. All due = [`Self::arm`].
-    pub fn arm_due(&mut self, q: [f32; 2], qd: [f32; 2], due: &[bool; UNITS]) -> ArmEstimate {
+    /// or a held one failed at its last evaluation. All due = [`Self::arm`]. Written in place:
+    /// the model keeps the latest for [`Self::adapt_arm_due_latest`].
+    pub fn arm_due(&mut self, q: [f32; 2], qd: [f32; 2], due: &[bool; UNITS]) -> &ArmEstimate {
         let x4 = [
             clamp_in(q[0], ARM_Q_RANGE),
             clamp_in(q[1], ARM_Q_RANGE),
@@ -231,13 +242,12 @@ impl AdaptiveModel {
             clamp_in(qd[1], ARM_QD_RANGE),
         ];
         let x2 = [x4[0], x4[1]];
-        let mut est = ArmEstimate {
-            f_corr: self.last.f7,
-            b_corr: self.last.b,
-            w_f: [[0.0; 81]; 2],
-            w_b: [[0.0; 9]; 4],
-            ok: true,
-        };
+        let est = &mut self.arm_est;
+        est.f_corr = self.last.f7;
+        est.b_corr = self.last.b;
+        est.w_f = [[0.0; 81]; 2];
+        est.w_b = [[0.0; 9]; 4];
+        est.ok = true;
         // As in `channel`: the two arm systems share a rule base and an input, and so do the
         // four input-gain systems; one firing each (the 81-rule one serves both `F_7i` when
         // both are due).
@@ -284,6 +294,27 @@ impl AdaptiveModel {
         self.last.ok[ARM_B] = ok[2];
         est.ok = ok[0] && ok[1] && ok[2];
         est
+    }
+
+    /// [`Self::adapt_arm_due`] with the estimates of the last [`Self::arm_due`] (kept in the
+    /// model).
+    pub fn adapt_arm_due_latest(
+        &mut self,
+        g: &Gains,
+        dt: f32,
+        s_delta: [f32; 2],
+        tau: [f32; 2],
+        due: &[bool; UNITS],
+    ) {
+        adapt_arm_systems(
+            &mut self.f7,
+            &mut self.b,
+            (g, dt),
+            &self.arm_est,
+            s_delta,
+            tau,
+            due,
+        );
     }
 
     /// One Euler step of (71) for channel `m`: `theta_dot = -a_1m s_delta W`,
@@ -344,33 +375,7 @@ impl AdaptiveModel {
         tau: [f32; 2],
         due: &[bool; UNITS],
     ) {
-        if !est.ok || !(s_delta.iter().chain(&tau).all(|v| v.is_finite())) {
-            return;
-        }
-        let lk = dt * g.leak;
-        for i in 0..2 {
-            if s_delta[i] == 0.0 && g.leak == 0.0 {
-                continue;
-            }
-            if due[ARM_F + i] {
-                let k = dt * g.a7[i] * s_delta[i];
-                let bound = g.theta_max_arm;
-                for (t, w) in self.f7[i].theta.iter_mut().zip(&est.w_f[i]) {
-                    *t = clamp(*t - k * w - lk * *t, -bound, bound);
-                }
-            }
-            if !due[ARM_B] {
-                continue;
-            }
-            for j in 0..2 {
-                let idx = 2 * i + j;
-                let k = dt * g.a_b[idx] * s_delta[i] * tau[j];
-                let bound = g.b_corr_max;
-                for (t, w) in self.b[idx].theta.iter_mut().zip(&est.w_b[idx]) {
-                    *t = clamp(*t - k * w - lk * *t, -bound, bound);
-                }
-            }
-        }
+        adapt_arm_systems(&mut self.f7, &mut self.b, (g, dt), est, s_delta, tau, due);
     }
 
     /// Largest `|theta|` over the channel `F` systems, the smallest and largest `vartheta`
@@ -452,6 +457,46 @@ impl AdaptiveModel {
 /// basis (written into `w`, no reduction moved by value) are the same bits as `fis.eval(x)`'s,
 /// and an error of the firing is every twin's error. On an error `w` is unspecified (the
 /// estimate is then marked not ok and no law uses it).
+/// The body of [`AdaptiveModel::adapt_arm_due`] over the arm's systems (also used with the
+/// model's own latest estimates).
+fn adapt_arm_systems(
+    f7: &mut [Fis4x3; 2],
+    b: &mut [Fis2x3; 4],
+    (g, dt): (&Gains, f32),
+    est: &ArmEstimate,
+    s_delta: [f32; 2],
+    tau: [f32; 2],
+    due: &[bool; UNITS],
+) {
+    if !est.ok || !(s_delta.iter().chain(&tau).all(|v| v.is_finite())) {
+        return;
+    }
+    let lk = dt * g.leak;
+    for i in 0..2 {
+        if s_delta[i] == 0.0 && g.leak == 0.0 {
+            continue;
+        }
+        if due[ARM_F + i] {
+            let k = dt * g.a7[i] * s_delta[i];
+            let bound = g.theta_max_arm;
+            for (t, w) in f7[i].theta.iter_mut().zip(&est.w_f[i]) {
+                *t = clamp(*t - k * w - lk * *t, -bound, bound);
+            }
+        }
+        if !due[ARM_B] {
+            continue;
+        }
+        for j in 0..2 {
+            let idx = 2 * i + j;
+            let k = dt * g.a_b[idx] * s_delta[i] * tau[j];
+            let bound = g.b_corr_max;
+            for (t, w) in b[idx].theta.iter_mut().zip(&est.w_b[idx]) {
+                *t = clamp(*t - k * w - lk * *t, -bound, bound);
+            }
+        }
+    }
+}
+
 fn eval_shared<const I: usize, const M: usize, const N: usize>(
     fis: &mut Fis<I, M, N>,
     firing: &Result<Firing<N>, FuzzyError>,

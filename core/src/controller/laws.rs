@@ -16,7 +16,7 @@
 //! Every scalar channel has the law shape (37)/(70)/(94) ([`Controller::bracket`]).
 
 use super::{neutral_channel, Controller};
-use crate::adaptive::{ArmEstimate, ChannelEstimate};
+use crate::adaptive::ChannelEstimate;
 use crate::allocation::Allocation;
 use crate::csmc::{arm_torque, desired_acceleration, divide_gain};
 use crate::math::clamp;
@@ -54,8 +54,8 @@ type AttitudeRef = [(f32, f32, f32); 2];
 
 /// The arm law (channel 7) at one step.
 struct ArmLaw {
-    /// The fuzzy estimates (when the variant has them).
-    est: Option<ArmEstimate>,
+    /// True when the fuzzy estimates were made (kept in the model: `AdaptiveModel::arm_due`).
+    fuzzy: bool,
     /// Errors and sliding variables of the two joints.
     s: [SlidingState; 2],
     /// `F_hat_7`.
@@ -354,25 +354,23 @@ impl Controller {
         let g = self.cfg.gains;
         let (k_arm, boundary_arm) = self.arm_gains();
         let fuzzy = self.variant.uses_fuzzy();
-        let arm_est = if fuzzy {
+        // The estimates stay in the model (0.8 KB off the stack): the law reads their
+        // corrections, the adaptive law their bases (`adapt_arm_due_latest`).
+        let (f_corr, b_hat): ([f32; 2], Mat2) = if fuzzy {
             let due = self.schedule.due_units();
             let e = self.fuzzy.arm_due(m.joint, m.joint_rate, &due);
             if !e.ok {
                 status.insert(Status::FUZZY_DEGENERATE);
             }
-            Some(e)
-        } else {
-            None
-        };
-        let (f_corr, b_hat): ([f32; 2], Mat2) = match &arm_est {
-            Some(e) => (
+            (
                 e.f_corr,
                 [
                     [nom.b[0][0] + e.b_corr[0], nom.b[0][1] + e.b_corr[1]],
                     [nom.b[1][0] + e.b_corr[2], nom.b[1][1] + e.b_corr[3]],
                 ],
-            ),
-            None => ([0.0; 2], nom.b),
+            )
+        } else {
+            ([0.0; 2], nom.b)
         };
         let mut s = [SlidingState::default(); 2];
         let mut v = [0.0f32; 2];
@@ -406,7 +404,7 @@ impl Controller {
             arm_torque(&nom.mass, v)
         };
         ArmLaw {
-            est: arm_est,
+            fuzzy,
             s,
             f_hat,
             b_hat,
@@ -481,7 +479,7 @@ impl Controller {
                     g_applied[i] * applied[i],
                 );
             }
-            if let Some(e) = &arm.est {
+            if arm.fuzzy {
                 // a joint that may not adapt yet gets s_delta = 0 and no leakage
                 let mut ga = g;
                 let open = [self.may_adapt(6, status), self.may_adapt(7, status)];
@@ -496,7 +494,8 @@ impl Controller {
                     }
                 });
                 if open[0] || open[1] {
-                    self.fuzzy.adapt_arm_due(&ga, law_dt, e, sd, arm.tau, &due);
+                    self.fuzzy
+                        .adapt_arm_due_latest(&ga, law_dt, sd, arm.tau, &due);
                 }
             }
         }
