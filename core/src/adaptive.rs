@@ -107,6 +107,9 @@ pub struct AdaptiveModel {
     /// The arm estimates of the last [`AdaptiveModel::arm_due`], written in place: 0.8 KB
     /// kept off the step's stack (issue 11).
     arm_est: ArmEstimate,
+    /// The arm's 81-rule firing of the last [`AdaptiveModel::arm_due`], written in place
+    /// (0.6 KB off the stack).
+    firing4: Firing<81>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -173,6 +176,7 @@ impl AdaptiveModel {
                 w_b: [[0.0; 9]; 4],
                 ok: false,
             },
+            firing4: Firing::zero(),
         })
     }
 
@@ -261,13 +265,16 @@ impl AdaptiveModel {
             self.last.ok[ARM_B],
         ];
         if due_f[0] || due_f[1] {
-            let firing4 = self.f7[0].rules.firing_scaled(&x4);
+            let firing4 = self.f7[0]
+                .rules
+                .firing_scaled_into(&x4, &mut self.firing4)
+                .map(|()| &self.firing4);
             for i in 0..2 {
                 if !due_f[i] {
                     continue;
                 }
                 ok[i] = true;
-                match eval_shared(&mut self.f7[i], &firing4, &mut est.w_f[i]) {
+                match eval_shared_ref(&mut self.f7[i], firing4, &mut est.w_f[i]) {
                     Ok(y) => {
                         est.f_corr[i] = y;
                         self.last.f7[i] = y;
@@ -495,6 +502,15 @@ fn adapt_arm_systems(
             }
         }
     }
+}
+
+/// [`eval_shared`] for a firing held elsewhere.
+fn eval_shared_ref<const I: usize, const M: usize, const N: usize>(
+    fis: &mut Fis<I, M, N>,
+    firing: Result<&Firing<N>, FuzzyError>,
+    w: &mut [f32; N],
+) -> Result<f32, FuzzyError> {
+    fis.eval_mean_into(firing?, w)
 }
 
 fn eval_shared<const I: usize, const M: usize, const N: usize>(

@@ -243,6 +243,18 @@ impl<const INPUTS: usize, const MFS: usize, const N: usize> RuleBase<INPUTS, MFS
     ///
     /// Errors: [`FuzzyError::NonFiniteInput`] if any input is NaN or infinite.
     pub fn firing_scaled(&self, x: &[f32; INPUTS]) -> Result<Firing<N>, FuzzyError> {
+        let mut f = Firing::<N>::zero();
+        self.firing_scaled_into(x, &mut f)?;
+        Ok(f)
+    }
+
+    /// [`Self::firing_scaled`] written into `out` (the same bits; no firing interval on the
+    /// caller's stack: 648 B for 81 rules). On an error `out` is left as it was.
+    pub fn firing_scaled_into(
+        &self,
+        x: &[f32; INPUTS],
+        out: &mut Firing<N>,
+    ) -> Result<(), FuzzyError> {
         check_inputs(x)?;
         let mut mu = [[0.0f32; MFS]; INPUTS];
         let mut lower = [[0.0f32; MFS]; INPUTS];
@@ -269,9 +281,11 @@ impl<const INPUTS: usize, const MFS: usize, const N: usize> RuleBase<INPUTS, MFS
             }
         }
         if !self.is_proportional() {
-            return Ok(self.grid_products_apart(&mu, &lower));
+            *out = self.grid_products_apart(&mu, &lower);
+            return Ok(());
         }
-        Ok(self.grid_products(&mu))
+        self.grid_products_into(&mu, out);
+        Ok(())
     }
 
     /// Expands the per-input upper memberships into the rule products (48), and the lower
@@ -280,9 +294,15 @@ impl<const INPUTS: usize, const MFS: usize, const N: usize> RuleBase<INPUTS, MFS
     /// exact proportionality the fast type reduction checks).
     fn grid_products(&self, mu: &[[f32; MFS]; INPUTS]) -> Firing<N> {
         let mut f = Firing::<N>::zero();
+        self.grid_products_into(mu, &mut f);
+        f
+    }
+
+    /// [`Self::grid_products`] written into `f` (from zero, the same bits).
+    fn grid_products_into(&self, mu: &[[f32; MFS]; INPUTS], f: &mut Firing<N>) {
+        *f = Firing::<N>::zero();
         expand(&mut f.upper, mu.as_flattened(), MFS);
         scale_into(&mut f.lower, &f.upper, self.lower_ratio());
-        f
     }
 }
 
