@@ -185,12 +185,18 @@ impl<const INPUTS: usize, const MFS: usize, const N: usize> Fis<INPUTS, MFS, N> 
                 p.mean_basis(&self.theta, &f.upper, w);
                 Ok(p.y)
             }
-            None => {
-                let r = self.reduce_general(f)?;
-                *w = r.w;
-                Ok(r.y)
-            }
+            None => self.reduce_general_mean(f, w),
         }
+    }
+
+    /// [`Self::reduce_general`] keeping only `y` and the mean basis, in its own frame too: the
+    /// `Reduction<N>` (996 B for 81 rules) is not reserved in the caller's frame when the fast
+    /// path answers.
+    #[inline(never)]
+    fn reduce_general_mean(&mut self, f: &Firing<N>, w: &mut [f32; N]) -> Result<f32, FuzzyError> {
+        let r = self.reduce_general(f)?;
+        *w = r.w;
+        Ok(r.y)
     }
 
     /// The general reducer, in its own frame: its scratch arrays (about 4 KB for 81 rules)
