@@ -265,6 +265,9 @@ impl RotorMonitor {
         let mut hit: Option<(usize, f32, f32, usize)> = None;
         let mut deltas = [[0.0f32; 6]; 2];
         if dn2 > 0.0 && dn2.is_finite() {
+            // The norms of `d` once, not per rotor (12 of the step's 25 `sqrtf` calls): the
+            // same bits.
+            let (dn, dtn) = (sqrtf(dn2), if dt2 > 0.0 { sqrtf(dt2) } else { 0.0 });
             for i in 0..6 {
                 if e[i] <= 0.0 {
                     continue;
@@ -282,10 +285,10 @@ impl RotorMonitor {
                 }
                 // the whole column, and its torque part with any thrust loss on top
                 let delta = -aw_d / aw_a;
-                let c = delta * sqrtf(aw_a) / sqrtf(dn2);
+                let c = delta * sqrtf(aw_a) / dn;
                 let delta_t = -awt_d / awt_a;
                 let c_t = if dt2 > 0.0 {
-                    delta_t * sqrtf(awt_a) / sqrtf(dt2)
+                    delta_t * sqrtf(awt_a) / dtn
                 } else {
                     0.0
                 };
