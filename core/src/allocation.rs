@@ -235,6 +235,13 @@ impl RotorAllocator {
         self.f_max
     }
 
+    /// Column `i` of `A diag(e)` (`a_i e_i`, what rotor `i` gives per newton; `i` above 5
+    /// reads rotor 6).
+    pub fn column(&self, i: usize) -> [f32; 4] {
+        let i = i.min(5);
+        core::array::from_fn(|r| self.b[r][i])
+    }
+
     /// The forward map (6) with the current effectiveness: `U = A diag(e) F`.
     pub fn forward(&self, f: &[f32; 6]) -> [f32; 4] {
         let mut u = [0.0; 4];

@@ -272,10 +272,9 @@ impl RotorMonitor {
                 if e[i] <= 0.0 {
                     continue;
                 }
-                let mut unit = [0.0f32; 6];
-                unit[i] = 1.0;
-                let a = alloc.forward(&unit); // a_i e_i
-                                              // over the torque rows U1..U3, and the thrust row U4 added
+                // a_i e_i, read off the allocator (it was the forward map of a unit force: the
+                // same values); over the torque rows U1..U3, and the thrust row U4 added
+                let a = alloc.column(i);
                 let dot3 = |x: &[f32; 4]| -> f32 { (0..3).map(|m| a[m] * self.w[m] * x[m]).sum() };
                 let (awt_d, awt_a) = (dot3(&d), dot3(&a));
                 let aw_d = awt_d + a[3] * self.w[3] * d[3];
