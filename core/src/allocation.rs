@@ -942,6 +942,21 @@ mod tests {
             self.0 ^= self.0 << 17;
             (self.0 >> 40) as f32 / (1u64 << 24) as f32
         }
+
+        /// Rotor forces for the effectiveness `e`: 0 on a failed rotor, else 0 (a fifth),
+        /// 15 N (a fifth) or uniform in [0, 15] N, so faces and vertices are hit too.
+        fn forces(&mut self, e: &[f32; 6]) -> [f32; 6] {
+            core::array::from_fn(|i| {
+                let x = self.next();
+                if e[i] == 0.0 || x < 0.2 {
+                    0.0
+                } else if x > 0.8 {
+                    15.0
+                } else {
+                    15.0 * self.next()
+                }
+            })
+        }
     }
 
     fn alloc() -> RotorAllocator {
@@ -1179,16 +1194,7 @@ mod tests {
             al.set_effectiveness(e);
             let mut checked = 0;
             for _ in 0..2000 {
-                let f: [f32; 6] = core::array::from_fn(|i| {
-                    let x = rng.next();
-                    if e[i] == 0.0 || x < 0.2 {
-                        0.0
-                    } else if x > 0.8 {
-                        15.0
-                    } else {
-                        15.0 * rng.next()
-                    }
-                });
+                let f = rng.forces(&e);
                 let w = al.forward(&f);
                 let yaw = w[2] + 3.0 * (rng.next() - 0.5);
                 let a = al.allocate(&[w[0], w[1], yaw, w[3]]);
@@ -1294,16 +1300,7 @@ mod tests {
             al.set_effectiveness(e);
             assert!(al.z4.full);
             for _ in 0..3000 {
-                let f: [f32; 6] = core::array::from_fn(|i| {
-                    let x = rng.next();
-                    if e[i] == 0.0 || x < 0.2 {
-                        0.0
-                    } else if x > 0.8 {
-                        15.0
-                    } else {
-                        15.0 * rng.next()
-                    }
-                });
+                let f = rng.forces(&e);
                 let w = al.forward(&f);
                 let k = [w[0], w[1], w[3]];
                 let ((y_lo, face_lo), (y_hi, face_hi)) = al.z4.yaw_range(&k);
