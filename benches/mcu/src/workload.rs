@@ -374,16 +374,8 @@ pub fn multirate_steps<P: Probe>(p: &mut P, traj: &Trajectory) {
     let Some(mut c) = multirate_controller() else {
         return;
     };
-    let mut rng = Rng::new(0x5EED_0000 ^ Item::Pt2fasmcStepWorst.index() as u32);
-    let stride = (traj.len() / WORST_STEPS).max(1);
-    for i in 0..WORST_STEPS {
-        let Some(s) = traj.step((i * stride).min(traj.len().saturating_sub(1))) else {
-            break;
-        };
-        let (m, r) = stressed(&mut rng, &s.measurement, &s.reference);
-        let cmd = p.measure(item, || c.step(s.dt, &m, &r));
-        p.note(item, "status_bits", u32::from(cmd.status.0), Keep::Or);
-    }
+    // the same stressed inputs as the single-rate worst case
+    stressed_steps(p, traj, item, Item::Pt2fasmcStepWorst, &mut c);
 }
 
 /// xorshift32: a deterministic source of stress inputs.
@@ -452,16 +444,28 @@ pub fn worst_steps<P: Probe>(p: &mut P, traj: &Trajectory) {
             continue;
         }
         let Some(mut c) = controller(v) else { continue };
-        let mut rng = Rng::new(0x5EED_0000 ^ item.index() as u32);
-        let stride = (traj.len() / WORST_STEPS).max(1);
-        for i in 0..WORST_STEPS {
-            let Some(s) = traj.step((i * stride).min(traj.len().saturating_sub(1))) else {
-                break;
-            };
-            let (m, r) = stressed(&mut rng, &s.measurement, &s.reference);
-            let cmd = p.measure(item, || c.step(s.dt, &m, &r));
-            p.note(item, "status_bits", u32::from(cmd.status.0), Keep::Or);
-        }
+        stressed_steps(p, traj, item, item, &mut c);
+    }
+}
+
+/// [`WORST_STEPS`] steps of `c` measured as `item`, spread along the trajectory, on the
+/// stressed inputs of the seed of `seed` (see [`stressed`]).
+fn stressed_steps<P: Probe>(
+    p: &mut P,
+    traj: &Trajectory,
+    item: Item,
+    seed: Item,
+    c: &mut Controller,
+) {
+    let mut rng = Rng::new(0x5EED_0000 ^ seed.index() as u32);
+    let stride = (traj.len() / WORST_STEPS).max(1);
+    for i in 0..WORST_STEPS {
+        let Some(s) = traj.step((i * stride).min(traj.len().saturating_sub(1))) else {
+            break;
+        };
+        let (m, r) = stressed(&mut rng, &s.measurement, &s.reference);
+        let cmd = p.measure(item, || c.step(s.dt, &m, &r));
+        p.note(item, "status_bits", u32::from(cmd.status.0), Keep::Or);
     }
 }
 
