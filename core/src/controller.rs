@@ -160,13 +160,8 @@ impl Controller {
         }
         self.reached = [false; 8];
         self.schedule.restart();
-        self.obs.reset();
-        self.obs_arm.reset();
-        for f in self.filters.iter_mut() {
-            f.reset();
-        }
+        self.restart_observers_and_filters();
         let p = &self.cfg.physical;
-        self.tau_prev = [0.0; 2];
         self.last_thrust = p.total_mass() * p.g;
         self.last_good = Measurement::default();
         self.prev_status = Status::OK;
@@ -309,19 +304,24 @@ impl Controller {
                 self.fuzzy = f;
             }
         }
-        self.obs.reset();
-        self.obs_arm.reset();
-        for f in self.filters.iter_mut() {
-            f.reset();
-        }
-        // The arm observer's input of the last step: huge-but-finite garbage left there would
-        // overflow the restarted observer again on the next step (core/tests/hostile_input.rs).
-        self.tau_prev = [0.0; 2];
+        self.restart_observers_and_filters();
         // The rotor monitor's residual observer and hover-feasibility timer sit on the same
         // overflowed inputs: they restart too (decisions already applied stay; fuzz/step found
         // the monitor's state left at ~1e36 and HOVER_INFEASIBLE raised for ever after), and
         // the monitor holds off while the restarted loop settles.
         self.ft.restart();
+    }
+
+    /// The disturbance observers and the attitude command filters from zero, with the arm
+    /// observer's input of the last step: huge-but-finite garbage left in `tau_prev` would
+    /// overflow the restarted observer again on the next step (core/tests/hostile_input.rs).
+    fn restart_observers_and_filters(&mut self) {
+        self.obs.reset();
+        self.obs_arm.reset();
+        for f in self.filters.iter_mut() {
+            f.reset();
+        }
+        self.tau_prev = [0.0; 2];
     }
 
     fn log_transitions(&mut self, now: Status) {
