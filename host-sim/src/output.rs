@@ -162,25 +162,25 @@ impl TimeseriesWriter {
         let (s, c, rf) = (&r.state, &r.command, &r.reference);
         let w = &mut self.w;
         let mut b = ryu::Buffer::new();
-        put_f64(w, &mut b, &[r.t])?;
-        put_f64(w, &mut b, &s.position)?;
-        put_f64(w, &mut b, &s.attitude)?;
-        put_f64(w, &mut b, &rf.position.map(|a| a.v))?;
-        put_f64(w, &mut b, &[rf.yaw.v])?;
-        put_f32(w, &mut b, &c.attitude_ref)?;
-        put_f64(w, &mut b, &s.joint)?;
-        put_f64(w, &mut b, &rf.joint.map(|a| a.v))?;
-        put_f64(w, &mut b, &s.velocity)?;
-        put_f64(w, &mut b, &s.attitude_rate)?;
-        put_f64(w, &mut b, &s.joint_rate)?;
-        put_f32(w, &mut b, &c.u)?;
-        put_f32(w, &mut b, &c.u_virtual)?;
-        put_f32(w, &mut b, &c.tau)?;
-        put_f64(w, &mut b, &r.rotor_forces)?;
-        put_f32(w, &mut b, &c.diag.sliding)?;
-        put_f32(w, &mut b, &c.diag.disturbance_estimate)?;
-        put_f64(w, &mut b, &r.disturbance)?;
-        put_f32(w, &mut b, &c.diag.g_hat)?;
+        put(w, &mut b, &[r.t])?;
+        put(w, &mut b, &s.position)?;
+        put(w, &mut b, &s.attitude)?;
+        put(w, &mut b, &rf.position.map(|a| a.v))?;
+        put(w, &mut b, &[rf.yaw.v])?;
+        put(w, &mut b, &c.attitude_ref)?;
+        put(w, &mut b, &s.joint)?;
+        put(w, &mut b, &rf.joint.map(|a| a.v))?;
+        put(w, &mut b, &s.velocity)?;
+        put(w, &mut b, &s.attitude_rate)?;
+        put(w, &mut b, &s.joint_rate)?;
+        put(w, &mut b, &c.u)?;
+        put(w, &mut b, &c.u_virtual)?;
+        put(w, &mut b, &c.tau)?;
+        put(w, &mut b, &r.rotor_forces)?;
+        put(w, &mut b, &c.diag.sliding)?;
+        put(w, &mut b, &c.diag.disturbance_estimate)?;
+        put(w, &mut b, &r.disturbance)?;
+        put(w, &mut b, &c.diag.g_hat)?;
         w.write_field(c.status.0.to_string())?;
         w.write_record(None::<&[u8]>)
     }
@@ -196,11 +196,8 @@ impl TimeseriesWriter {
 
 type Csv = csv::Writer<BufWriter<File>>;
 
-fn put_f64(w: &mut Csv, b: &mut ryu::Buffer, vs: &[f64]) -> csv::Result<()> {
-    vs.iter().try_for_each(|&v| w.write_field(b.format(v)))
-}
-
-fn put_f32(w: &mut Csv, b: &mut ryu::Buffer, vs: &[f32]) -> csv::Result<()> {
+/// The fields `vs`, each in `ryu`'s shortest exact form of its own type.
+fn put<F: ryu::Float>(w: &mut Csv, b: &mut ryu::Buffer, vs: &[F]) -> csv::Result<()> {
     vs.iter().try_for_each(|&v| w.write_field(b.format(v)))
 }
 
