@@ -205,17 +205,24 @@ impl AdaptiveModel {
         })
     }
 
-    /// Estimates of channel `m` (0-based, `phi..y`) at `(x, x_dot)`.
+    /// Estimates of channel `m` (0-based, `phi..y`) at `(x, x_dot)`. A channel `m >= 6` has
+    /// no fuzzy system: the neutral estimate (`f_corr = 0`, `rho = 1`) with `ok = false`, never
+    /// a panic.
     pub fn channel(&mut self, m: usize, x: f32, x_dot: f32) -> ChannelEstimate {
-        let r = CHANNEL_RANGES[m];
-        let input = [clamp_in(x, r[0]), clamp_in(x_dot, r[1])];
         let mut est = ChannelEstimate {
-            f_corr: self.last.f[m],
-            rho: self.last.rho[m],
+            f_corr: 0.0,
+            rho: 1.0,
             w_f: [0.0; 9],
             w_g: [0.0; 9],
-            ok: true,
+            ok: false,
         };
+        let Some(r) = CHANNEL_RANGES.get(m) else {
+            return est;
+        };
+        let input = [clamp_in(x, r[0]), clamp_in(x_dot, r[1])];
+        est.f_corr = self.last.f[m];
+        est.rho = self.last.rho[m];
+        est.ok = true;
         // `f[m]` and `g[m]` share their rule base (built together in `new`, never changed
         // apart) and their input, so one firing serves both: the same bits as two `eval`s.
         debug_assert_eq!(self.f[m].rules, self.g[m].rules);
@@ -914,5 +921,17 @@ mod tests {
         assert!(e.ok && e.rho.is_finite());
         let a = model.arm([10.0, -10.0], [1e3, 0.0]);
         assert!(a.ok);
+    }
+
+    #[test]
+    fn a_channel_out_of_range_is_neutral_and_not_ok() {
+        let mut model = AdaptiveModel::new(0.8, TypeReducer::Exact).unwrap();
+        for m in [6, 7, usize::MAX] {
+            let e = model.channel(m, 0.1, 0.1);
+            assert!(!e.ok, "channel {m}");
+            assert_eq!((e.f_corr, e.rho), (0.0, 1.0));
+        }
+        // the in-range channels still answer
+        assert!(model.channel(5, 0.1, 0.1).ok);
     }
 }
