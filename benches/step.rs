@@ -11,10 +11,10 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use mmuav_core::allocation::RotorAllocator;
+use mmuav_core::control::virtual_control::virtual_from_attitude;
 use mmuav_core::controller::{Controller, ControllerConfig, Variant};
 use mmuav_core::model::NominalModel;
 use mmuav_core::signals::{Command, Measurement, Reference};
-use mmuav_core::virtual_control::virtual_from_attitude;
 use std::hint::black_box;
 use std::time::Instant;
 

@@ -1,4 +1,4 @@
-//! End-to-end: the multi-rate option (`FIS_DIV`, `mmuav_core::multirate`) on the paper's
+//! End-to-end: the multi-rate option (`FIS_DIV`, `mmuav_core::control::multirate`) on the paper's
 //! Scenario 2 (`scenarios/scenario2.toml`) with PT2FASMC: the fuzzy systems in four staggered
 //! groups (each evaluated and adapted every 4 ms) track as the single-rate controller does.
 //!

@@ -1,6 +1,6 @@
 //! End-to-end: Scenario 2 with indoor-level sensor noise (`scenarios/scenario2-noise-mocap.toml`).
 //! The simulator states the file's noise to the controller (`VehicleBounds`), and the core's loop
-//! design (`mmuav_core::design`: boundary layers, observer gains, dead zones and input-gain-law
+//! design (`mmuav_core::control::design`: boundary layers, observer gains, dead zones and input-gain-law
 //! filters from the stated noise) sizes the loops for it. What holds, asserted so that a change
 //! fails here (docs/results.md, "Sensor noise"):
 //! - with the design, CSMC plus the observer and every PT2FASMC variant, whatever its sets, fly

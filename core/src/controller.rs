@@ -7,18 +7,18 @@
 //!    measurement), allocated to the rotors; the status says why, and neither the adaptive
 //!    laws nor the observers move (`ADAPTATION_FROZEN`).
 //! 2. Nominal model (23) at the measurement ([`crate::model`]), fuzzy estimates (63)-(66)
-//!    ([`crate::adaptive`]) and observer estimates (88)-(89) ([`crate::observer`]) as the
+//!    ([`crate::control::adaptive`]) and observer estimates (88)-(89) ([`crate::control::observer`]) as the
 //!    variant needs.
 //! 3. Altitude law first (it sets `U4`), then the x/y laws with `g_5 = g_6 = U4/m_T` give the
 //!    virtual controls `U5, U6`, turned into `phi_d, theta_d` by (22) with the tilt limit and
-//!    the command filter ([`crate::virtual_control`]); then roll, pitch, yaw and the arm.
-//!    Every law has the shape (37)/(70)/(94) ([`crate::csmc`]).
+//!    the command filter ([`crate::control::virtual_control`]); then roll, pitch, yaw and the arm.
+//!    Every law has the shape (37)/(70)/(94) ([`crate::control::csmc`]).
 //! 4. Rotor allocation ([`crate::allocation`]).
 //! 5. Observer and adaptive-law updates with the inputs that were actually delivered: the
 //!    allocated `U1..U4`, and for x/y the `U5, U6` that the *measured* attitude produces (20)-(21)
 //!    with the allocated thrust.
 //!
-//! With the multi-rate option (`FIS_DIV = D > 1`, ours, off by default, [`crate::multirate`])
+//! With the multi-rate option (`FIS_DIV = D > 1`, ours, off by default, [`crate::control::multirate`])
 //! steps 2 and 5 evaluate and adapt only the due group of fuzzy systems (the others hold their
 //! last estimates; a due law steps by `D dt`); everything else runs at every step.
 //!
@@ -38,16 +38,16 @@
 //! the attitude loop it commands. [`Controller::step`] is `step_tapped` with the no-op tap `()`
 //! (its `ACTIVE = false`; the same code as without the tap).
 
-use crate::adaptive::{AdaptiveModel, ChannelEstimate};
 use crate::allocation::RotorAllocator;
-use crate::design::{design, Design, LoopGains};
+use crate::control::adaptive::{AdaptiveModel, ChannelEstimate};
+use crate::control::design::{design, Design, LoopGains};
+use crate::control::multirate::Schedule;
+use crate::control::observer::DisturbanceObserver;
+use crate::control::virtual_control::CommandFilter;
+use crate::fault::rotor_monitor::RotorMonitor;
 use crate::math::clamp;
 use crate::model::gravity;
-use crate::multirate::Schedule;
-use crate::observer::DisturbanceObserver;
-use crate::rotor_monitor::RotorMonitor;
 use crate::signals::{Command, Diagnostics, Measurement, Reference, Status};
-use crate::virtual_control::CommandFilter;
 
 mod fault_tolerance;
 mod laws;
@@ -63,7 +63,7 @@ pub struct Controller {
     variant: Variant,
     cfg: ControllerConfig,
     /// The gains the laws use: `cfg.gains` with the boundary layers and observer gains of the
-    /// loop design ([`crate::design`]) for `cfg.bounds`.
+    /// loop design ([`crate::control::design`]) for `cfg.bounds`.
     gains: crate::params::Gains,
     /// The loop design for `cfg.bounds` at the control period `design.dt`.
     design: Design,
@@ -85,7 +85,7 @@ pub struct Controller {
 }
 
 /// The control period the first loop design assumes (1 kHz); [`Controller::step`] redoes the
-/// design for the `dt` it is given. Only rule 6 of [`crate::design`] depends on it.
+/// design for the `dt` it is given. Only rule 6 of [`crate::control::design`] depends on it.
 const DESIGN_DT0: f32 = 1e-3;
 
 /// What stands between the x/y laws' virtual controls `U5, U6` and (22) in
@@ -186,7 +186,7 @@ impl Controller {
         (gains, d)
     }
 
-    /// The loop design in use ([`crate::design`]): for the ideal vehicle (the default
+    /// The loop design in use ([`crate::control::design`]): for the ideal vehicle (the default
     /// `cfg.bounds`) today's gains.
     pub fn design(&self) -> &Design {
         &self.design
@@ -649,7 +649,7 @@ mod tests {
     /// move them a quarter as far.
     #[test]
     fn multirate_adapts_the_due_group_only_and_steps_by_d_dt() {
-        use crate::multirate::{ARM_F, UNITS};
+        use crate::control::multirate::{ARM_F, UNITS};
         let m = Measurement {
             position: [0.02, -0.02, 1.03],
             joint: [0.1, -0.1],

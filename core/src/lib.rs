@@ -17,28 +17,30 @@
 //! - [`params`]: Table 3 ([`params::PhysicalParams`]), Table 4 ([`params::Gains`]) and every
 //!   value the paper omits, in one place, each reachable by a short name ([`params::PARAMS`]).
 //! - [`model`]: the nominal model (1)/(23) with (5), (7)-(14), typos fixed as the plant fixes them.
-//! - [`sliding`]: tracking errors and sliding surfaces (28)-(31), switching functions, the
-//!   boundary-layer distance of the adaptive laws.
-//! - [`virtual_control`]: (20)-(22) with a tilt limit, and the command filter that gives
-//!   `phi_d_dot`, `phi_d_ddot`.
-//! - [`csmc`]: the law shape of (37), shared by (70) and (94).
-//! - [`adaptive`]: the adaptive type-2 fuzzy estimates (63)-(66) and laws (71), with projection.
-//! - [`observer`]: the nonlinear disturbance observer (88)-(93).
-//! - [`multirate`]: the multi-rate option (ours, `FIS_DIV`, off by default): the fuzzy
-//!   estimates and their laws in staggered groups, one group per step.
 //! - [`allocation`]: `U1..U4 -> F1..F6`, the inverse of (6) with bounds, priorities and failed
 //!   rotors.
 //! - [`trig`]: `sin`/`cos` in `f32` arithmetic with a tested ulp bound (libm's f32 routines
 //!   compute in f64, which a Cortex-M4F does in software).
-//! - [`rotor_monitor`]: detection and isolation of a failed or badly degraded rotor from the
-//!   residual of achieved against commanded accelerations (ours).
+//! - [`control`]: the laws' building blocks, one module per concept:
+//!   [`control::sliding`] (28)-(31), [`control::virtual_control`] (20)-(22),
+//!   [`control::csmc`] (37), [`control::adaptive`] (63)-(66) and (71),
+//!   [`control::observer`] (88)-(93), [`control::multirate`] (ours: the fuzzy systems in
+//!   staggered groups) and [`control::design`] (ours: the loop design from the vehicle's stated
+//!   noise, lags and delay).
+//! - [`fault`]: [`fault::rotor_monitor`], detection and isolation of a failed or badly degraded
+//!   rotor from the residual of achieved against commanded accelerations (ours).
 //! - [`controller`]: [`controller::Controller`], one `step(dt, &Measurement, &Reference) ->
 //!   Command` for every [`variant::Variant`]: CSMC (37) with Theorem-1 or Table 4 gains, CSMC plus
-//!   the observer, adaptive type-2 (70), PT2FASMC (94) and its type-1 and uncertain-std ablations.
-//! - [`design`]: the loop design from the vehicle's stated noise, lags and delay (ours).
+//!   the observer, adaptive type-2 (70), PT2FASMC (94) and its type-1 and uncertain-std ablations;
+//!   with its fault-tolerance hooks (a rotor out: allocation, relaxed yaw, thrust margin).
 //! - [`variant`]: the variants by name.
 //! - [`estimation`]: the state estimator (ours): IMU, position fixes and joint encoders in,
 //!   the [`signals::Measurement`] of the controller out.
+//!
+//! The layers, lowest first: `math`, [`trig`], [`signals`], [`variant`]; [`fuzzy`];
+//! [`params`]; [`model`], [`allocation`]; [`control`] and [`estimation`]; [`fault`] (its
+//! residual is an observer of [`control`]'s kind); [`controller`] on top. A module uses only
+//! modules below it: no import circles.
 //!
 //! ```
 //! use mmuav_core::controller::{Controller, ControllerConfig, Variant};
@@ -58,21 +60,15 @@
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
 
-pub mod adaptive;
 pub mod allocation;
+pub mod control;
 pub mod controller;
-pub mod csmc;
-pub mod design;
 pub mod estimation;
+pub mod fault;
 pub mod fuzzy;
 mod math;
 pub mod model;
-pub mod multirate;
-pub mod observer;
 pub mod params;
-pub mod rotor_monitor;
 pub mod signals;
-pub mod sliding;
 pub mod trig;
 pub mod variant;
-pub mod virtual_control;

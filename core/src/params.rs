@@ -216,7 +216,7 @@ pub struct Gains {
     /// its boundary layer `|s| <= phi` for the first time, so the initial offset (reaching
     /// phase, handled by the switching term) is not learnt as a model error.
     pub reach_first: f32,
-    /// **Ours**: the multi-rate option ([`crate::multirate`]): the fuzzy systems and their
+    /// **Ours**: the multi-rate option ([`crate::control::multirate`]): the fuzzy systems and their
     /// adaptive laws in `fis_div` staggered groups, one group per step, each law stepping by
     /// `fis_div * dt`; the sliding-mode laws and the observers stay at every step. A whole
     /// number in `1..=9`; 1 (the default) = off, every system at every step as in the paper.
@@ -284,7 +284,7 @@ pub struct SensorNoise {
 }
 
 /// **Ours**: what the designer states about the vehicle the loops fly. `Default` = the
-/// ideal vehicle of the paper (no noise, no lag, no delay), for which [`crate::design::design`] returns
+/// ideal vehicle of the paper (no noise, no lag, no delay), for which [`crate::control::design::design`] returns
 /// today's gains unchanged.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct VehicleBounds {
@@ -319,7 +319,7 @@ pub struct ControllerConfig {
     /// **Ours**: the rotor monitor (detection and isolation of a failed rotor), `FDI_*`.
     pub fdi: RotorMonitorConfig,
     /// **Ours**: the vehicle's stated noise, lags and delay, `VB_*`; the loop design
-    /// ([`crate::design`]) sizes the boundary layers, observer gains, dead zones and the
+    /// ([`crate::control::design`]) sizes the boundary layers, observer gains, dead zones and the
     /// input-gain laws' filters from them. `Default` = the ideal vehicle (today's gains).
     pub bounds: VehicleBounds,
 }
@@ -644,7 +644,7 @@ impl ControllerConfig {
     }
 }
 
-/// Settings of the rotor monitor ([`crate::rotor_monitor`]; parameters `FDI_*`, all ours). Kept
+/// Settings of the rotor monitor ([`crate::fault::rotor_monitor`]; parameters `FDI_*`, all ours). Kept
 /// here with the other configuration so that `params` depends on no controller module.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RotorMonitorConfig {

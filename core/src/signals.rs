@@ -105,7 +105,7 @@ impl Status {
     /// A computed value was non-finite and was replaced by the safe command (should not
     /// happen; logged as an error).
     pub const NUMERIC_FAULT: Status = Status(1 << 9);
-    /// The rotor monitor ([`crate::rotor_monitor`]) has declared a rotor failed or degraded
+    /// The rotor monitor ([`crate::fault::rotor_monitor`]) has declared a rotor failed or degraded
     /// and the allocation uses its estimate (set from the decision on).
     pub const ROTOR_FAULT_DETECTED: Status = Status(1 << 10);
     /// A rotor is out: yaw is relaxed (its reference follows the measured yaw, only the yaw

@@ -28,7 +28,7 @@ use mavlink::dialects::common::{
 };
 use mavlink::{MAVLinkV2MessageRaw, MavHeader, MavlinkVersion, MessageData};
 use mmuav_core::controller::{Controller, Variant};
-use mmuav_core::rotor_monitor::RotorDetection;
+use mmuav_core::fault::rotor_monitor::RotorDetection;
 use mmuav_core::signals::{Command, Measurement, Reference};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

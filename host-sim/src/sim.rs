@@ -34,8 +34,8 @@ use crate::scenario::{AxisGenerator, AxisValue, NoiseSpec, Scenario};
 use crate::sensors::{true_acceleration, SensorModel, Sensors};
 use mmuav_core::controller::{Controller, Variant};
 use mmuav_core::estimation::Estimator;
+use mmuav_core::fault::rotor_monitor::RotorDetection;
 use mmuav_core::params::ControllerConfig;
-use mmuav_core::rotor_monitor::RotorDetection;
 use mmuav_core::signals::{Command, Measurement, Reference, Status};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -298,7 +298,7 @@ fn plant_to_core(p: &PlantParams, cfg: &mut ControllerConfig) {
 }
 
 /// The scenario's sensor noise is what the designer states about the vehicle
-/// (`mmuav_core::design::VehicleBounds`): the controller's loop design sizes its layers, observer
+/// (`mmuav_core::control::design::VehicleBounds`): the controller's loop design sizes its layers, observer
 /// gains, dead zones and gain-law filters from it. The scenario's `controller.params` (`VB_*`)
 /// may override it (e.g. all 0 to fly the ideal-vehicle design on a noisy plant).
 fn noise_to_core(n: &NoiseSpec, cfg: &mut ControllerConfig) {

@@ -8,7 +8,7 @@
 //! - Rotor faults go to the plant (`inject_rotor_fault` / `clear_rotor_fault`). With
 //!   `tell_controller`, the controller is also told which rotors are out
 //!   (`set_rotor_effectiveness`), modelling a perfect failure detector; by default it is not,
-//!   and its rotor monitor (`mmuav_core::rotor_monitor`) must find the fault: its decision goes
+//!   and its rotor monitor (`mmuav_core::fault::rotor_monitor`) must find the fault: its decision goes
 //!   out as a STATUSTEXT naming the rotor and the time (`Rotor 1 failed: detected t=12.031s`).
 //! - Parameters are the core's `PARAMS` table, read and written on the running controller.
 //! - The streams report the plant's true state (no estimator in the loop).

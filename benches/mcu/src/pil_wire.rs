@@ -35,8 +35,8 @@
 use mavlink::dialects::common::{
     HilActuatorControlsFlags, MavModeFlag, HIL_ACTUATOR_CONTROLS_DATA, V2_EXTENSION_DATA,
 };
+use mmuav_core::fault::rotor_monitor::RotorDetection;
 use mmuav_core::params::{ControllerConfig, PARAMS};
-use mmuav_core::rotor_monitor::RotorDetection;
 use mmuav_core::signals::{Command, Diagnostics, Measurement, Reference, Status};
 
 #[allow(dead_code)]

@@ -34,7 +34,7 @@ pub const COMMAND_WORDS: usize = 15;
 pub const VARIANTS: usize = 4;
 /// `FIS_DIV` of the multi-rate items and of the second host-commands table
 /// (`$OUT_DIR/host_commands_multirate.bin`: the same variants with the multi-rate option on;
-/// `mmuav_core::multirate`).
+/// `mmuav_core::control::multirate`).
 pub const MULTIRATE_DIV: f32 = 4.0;
 /// Index of the status word in [`command_words`].
 pub const STATUS_WORD: usize = COMMAND_WORDS - 1;

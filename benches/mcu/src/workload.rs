@@ -11,9 +11,9 @@
 use core::hint::black_box;
 
 use mmuav_core::allocation::RotorAllocator;
+use mmuav_core::control::observer::DisturbanceObserver;
 use mmuav_core::controller::{Controller, Variant};
 use mmuav_core::fuzzy::{Firing, Fis, RuleBase, SortOrder, TypeReducer};
-use mmuav_core::observer::DisturbanceObserver;
 use mmuav_core::params::ControllerConfig;
 use mmuav_core::signals::{Command, Measurement, Reference};
 
@@ -331,7 +331,7 @@ pub fn reducer_steps<P: Probe>(p: &mut P, traj: &Trajectory) {
     }
 }
 
-/// Groups of the multi-rate items (`FIS_DIV`, `mmuav_core::multirate`): the two 81-rule arm
+/// Groups of the multi-rate items (`FIS_DIV`, `mmuav_core::control::multirate`): the two 81-rule arm
 /// systems, four channels, the other two channels with the arm's `B` systems, one per step.
 pub use crate::trajectory::MULTIRATE_DIV;
 

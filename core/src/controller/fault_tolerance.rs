@@ -1,7 +1,7 @@
 //! Surviving a rotor loss (issue 10, ours; the paper has no rotor-level fault): the hooks of
 //! the regular step around the channel laws.
 //!
-//! - **Detection.** At the start of the step the rotor monitor ([`crate::rotor_monitor`])
+//! - **Detection.** At the start of the step the rotor monitor ([`crate::fault::rotor_monitor`])
 //!   assesses its residual; a decision sets the rotor's effectiveness in the allocator (as
 //!   [`Controller::set_rotor_effectiveness`] does for a fault known from outside), raises
 //!   [`Status::ROTOR_FAULT_DETECTED`] from then on and logs a warning naming the rotor.
@@ -25,8 +25,8 @@
 
 use super::Controller;
 use crate::allocation::Allocation;
+use crate::fault::rotor_monitor::RotorMonitor;
 use crate::model::NominalModel;
-use crate::rotor_monitor::RotorMonitor;
 use crate::signals::{Measurement, Reference, Status};
 
 /// The altitude law must ask more than `T_max` this long before the hover is declared

@@ -10,20 +10,20 @@
 //! 6. Allocation, then [`Controller::update_estimators`]: observer (88)-(89) and adaptive laws
 //!    (71) with the inputs that were actually delivered.
 //!
-//! With the multi-rate option ([`crate::multirate`]) steps 1, 5 and 6 evaluate and adapt only
+//! With the multi-rate option ([`crate::control::multirate`]) steps 1, 5 and 6 evaluate and adapt only
 //! the due group's fuzzy systems; the rest of the step is the same at every step.
 //!
 //! Every scalar channel has the law shape (37)/(70)/(94) ([`Controller::bracket`]).
 
 use super::{neutral_channel, Controller, VirtualControlTap};
-use crate::adaptive::ChannelEstimate;
 use crate::allocation::Allocation;
-use crate::csmc::{arm_torque, desired_acceleration, divide_gain};
+use crate::control::adaptive::ChannelEstimate;
+use crate::control::csmc::{arm_torque, desired_acceleration, divide_gain};
+use crate::control::sliding::{boundary_distance, wrap_angle, SlidingState, SlidingSurface};
+use crate::control::virtual_control::{attitude_from_virtual_sc, virtual_from_attitude_sc};
 use crate::math::clamp;
 use crate::model::{inverse2, mul2, Mat2, NominalModel};
 use crate::signals::{Command, Diagnostics, Measurement, Reference, Status};
-use crate::sliding::{boundary_distance, wrap_angle, SlidingState, SlidingSurface};
-use crate::virtual_control::{attitude_from_virtual_sc, virtual_from_attitude_sc};
 
 /// The law of one scalar channel at one step.
 #[derive(Debug, Clone, Copy, Default)]
@@ -478,7 +478,7 @@ impl Controller {
                 if !due[i] || !self.may_adapt(i, status) || self.channel_frozen(i) {
                     continue;
                 }
-                // dead zone and gain-law filter of the loop design (crate::design, rules 5, 7)
+                // dead zone and gain-law filter of the loop design (crate::control::design, rules 5, 7)
                 let bl = self.design.dead_zone[i];
                 self.fuzzy.adapt_channel_filtered(
                     i,

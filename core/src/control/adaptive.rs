@@ -7,7 +7,7 @@
 //! | (65) `F_hat_7`, two systems on `(q, q_dot)`, 81 rules | [`AdaptiveModel::arm`]: `F_hat_7i = f_7i + W_7i^T theta_7i` |
 //! | (66) `M_hat^-1` entries, 9 rules each on `q` | `B_hat_ij = B_ij(q) + V_ij^T vartheta_ij`, `B = M^-1` |
 //! | (71) adaptive laws | [`AdaptiveModel::adapt_channel`], [`AdaptiveModel::adapt_arm`] |
-//! | (ours) multi-rate option: some systems held | [`AdaptiveModel::channel_held`], [`AdaptiveModel::arm_due`], [`AdaptiveModel::adapt_arm_due`] ([`crate::multirate`]) |
+//! | (ours) multi-rate option: some systems held | [`AdaptiveModel::channel_held`], [`AdaptiveModel::arm_due`], [`AdaptiveModel::adapt_arm_due`] ([`crate::control::multirate`]) |
 //!
 //! Deviations, all ours and all documented in `docs/paper-mapping.md`:
 //! - **Nominal part kept.** The fuzzy systems learn what the nominal model (23) misses
@@ -24,7 +24,7 @@
 //! - **`B = M^-1` estimated (paper-notes item 10)**, and `tau = B_hat^-1 v` by a guarded 2x2
 //!   solve in the controller. (71)'s `V_ij tau_j` terms fit this reading.
 //! - **Boundary layer (contribution (2)).** Every law uses `s_delta = s - phi sat(s/phi)`
-//!   ([`crate::sliding::boundary_distance`]) instead of `s`: no adaptation inside `|s| < phi`.
+//!   ([`crate::control::sliding::boundary_distance`]) instead of `s`: no adaptation inside `|s| < phi`.
 //! - **Bounds on every parameter**: `|theta_m,i| <= theta_max_m`, `|theta_7i,j| <=
 //!   theta_max_arm`, `|vartheta_ij,l| <= b_corr_max`, `vartheta_m,i in [rho_min, rho_max]`,
 //!   by clamping after each Euler step of the law (a projection onto a box).
@@ -36,9 +36,9 @@
 // Index loops over channels and rules read like (71); keep them.
 #![allow(clippy::needless_range_loop)]
 
+use crate::control::multirate::{ARM_B, ARM_F, UNITS};
 use crate::fuzzy::{Firing, Fis, Fis2x3, Fis4x3, FuzzyError, RuleBase, TypeReducer};
 use crate::math::clamp;
-use crate::multirate::{ARM_B, ARM_F, UNITS};
 use crate::params::Gains;
 
 /// **Ours**: input ranges `[(x_min, x_max), (x_dot_min, x_dot_max)]` of the six channel
@@ -114,7 +114,7 @@ pub struct AdaptiveModel {
     lp: GainLawFilter,
 }
 
-/// **Ours** (rule 7 of [`crate::design`]): the first-order low-pass `y += a (x - y)` of both
+/// **Ours** (rule 7 of [`crate::control::design`]): the first-order low-pass `y += a (x - y)` of both
 /// factors of every input-gain law, `s_delta` and `g U` of the six ratio laws, `s_delta_i`
 /// and `tau_j` of the arm's `B_hat_ij` laws. With `a = 1` (the ideal vehicle) the output is
 /// the input exactly and the laws are today's.
@@ -142,7 +142,7 @@ struct LastGood {
     rho: [f32; 6],
     f7: [f32; 2],
     b: [f32; 4],
-    /// Per scheduling unit ([`crate::multirate`]): its last evaluation succeeded.
+    /// Per scheduling unit ([`crate::control::multirate`]): its last evaluation succeeded.
     ok: [bool; UNITS],
 }
 
@@ -248,7 +248,7 @@ impl AdaptiveModel {
     }
 
     /// Channel `m`'s estimates held from its last evaluation (the multi-rate option,
-    /// [`crate::multirate`]): `F` and `g` as last computed, no basis (a held channel does not
+    /// [`crate::control::multirate`]): `F` and `g` as last computed, no basis (a held channel does not
     /// adapt), `ok` as the last evaluation's.
     pub fn channel_held(&self, m: usize) -> ChannelEstimate {
         ChannelEstimate {
@@ -404,7 +404,7 @@ impl AdaptiveModel {
     }
 
     /// [`Self::adapt_channel`] with the ratio law on low-passed factors (coefficient `a`,
-    /// [`GainLawFilter`]; rule 7 of [`crate::design`]): `vartheta_dot = -a_2m LP(s_delta)
+    /// [`GainLawFilter`]; rule 7 of [`crate::control::design`]): `vartheta_dot = -a_2m LP(s_delta)
     /// LP(g_m U_m) V`. The `F` law keeps the unfiltered `s_delta`. `a = 1`: the same bits as
     /// [`Self::adapt_channel`] (no filter).
     #[allow(clippy::too_many_arguments)]
@@ -506,7 +506,7 @@ impl AdaptiveModel {
     }
 
     /// True when every parameter of the units marked in `due` is finite
-    /// ([`crate::multirate`]; only those can have changed at a step of the multi-rate option).
+    /// ([`crate::control::multirate`]; only those can have changed at a step of the multi-rate option).
     pub fn is_finite_due(&self, due: &[bool; UNITS]) -> bool {
         let finite = |t: &[f32]| t.iter().all(|v| v.is_finite());
         for m in 0..6 {
@@ -522,7 +522,7 @@ impl AdaptiveModel {
         !due[ARM_B] || self.b.iter().all(|s| finite(&s.theta))
     }
 
-    /// Every consequent of scheduling unit `u` ([`crate::multirate`]), for tests.
+    /// Every consequent of scheduling unit `u` ([`crate::control::multirate`]), for tests.
     #[cfg(test)]
     pub(crate) fn unit_parameters(&self, u: usize) -> std::vec::Vec<f32> {
         match u {
@@ -625,10 +625,10 @@ fn eval_shared<const I: usize, const M: usize, const N: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::csmc::{desired_acceleration, divide_gain};
-    use crate::observer::DisturbanceObserver;
+    use crate::control::csmc::{desired_acceleration, divide_gain};
+    use crate::control::observer::DisturbanceObserver;
+    use crate::control::sliding::{boundary_distance, SlidingSurface};
     use crate::params::Switching;
-    use crate::sliding::{boundary_distance, SlidingSurface};
 
     /// Closed loop of one channel `x_ddot = f + k_eff g u + d(t)` under (94) (`observer`) or
     /// (70), or under CSMC (37) when `adaptive` is false. Returns (RMS error over the last
@@ -807,7 +807,7 @@ mod tests {
         }
     }
 
-    /// Noise inside the dead zone (rule 5 of `crate::design`: `s0 >= 3 sigma_s`) moves no
+    /// Noise inside the dead zone (rule 5 of `crate::control::design`: `s0 >= 3 sigma_s`) moves no
     /// parameter: `s_delta = 0`, and with the ideal vehicle's `a = 1` the filtered law is the
     /// plain one bit for bit.
     #[test]
@@ -869,7 +869,7 @@ mod tests {
         assert_eq!(rmin, g.rho_min);
     }
 
-    /// Rule 7 of `crate::design`: white noise whose feedback makes `g U` follow `s` biases the
+    /// Rule 7 of `crate::control::design`: white noise whose feedback makes `g U` follow `s` biases the
     /// plain gradient (the ratios' collapse of issue 18); the low-pass of both factors cuts
     /// that bias by about `a / (2 - a)`, while a persistent (fault) product passes unchanged.
     #[test]

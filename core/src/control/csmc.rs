@@ -8,9 +8,9 @@
 //! what this implements. For the arm (37) reads
 //! `tau = M (q_d_ddot + lambda_13 e_dot - f_7 + k_13 sw(s_13))`.
 
+use crate::control::sliding::{switching, SlidingState};
 use crate::model::{mul2, Mat2};
 use crate::params::Switching;
-use crate::sliding::{switching, SlidingState};
 
 /// The desired channel acceleration `x_d_ddot + lambda e_dot - F - alpha_hat + k sw(s)`
 /// (the bracket of (37), (70), (94)).
@@ -48,7 +48,7 @@ pub fn arm_torque(mass: &Mat2, v: [f32; 2]) -> [f32; 2] {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sliding::SlidingSurface;
+    use crate::control::sliding::SlidingSurface;
 
     /// CSMC on a double integrator `x_ddot = f + g u + d` with `|d| < k`: `s` reaches the
     /// boundary layer in finite time (reaching law `s_dot = -k sw(s) - d`: time at most

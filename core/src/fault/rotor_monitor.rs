@@ -52,7 +52,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::allocation::RotorAllocator;
-use crate::observer::DisturbanceObserver;
+use crate::control::observer::DisturbanceObserver;
 use crate::params::PhysicalParams;
 use libm::{fabsf, sqrtf};
 
