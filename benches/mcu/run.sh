@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Cargo runner of the MCU firmware (see .cargo/config.toml). To stderr: the ELF's section sizes,
 # the core's footprint (if the footprint bins are built: `cargo build --release --bins`) and the
-# panic-path check. Then runs the firmware under QEMU's mps2-an386 (Cortex-M4F) with
+# panic-path check of the ELF it runs (and of the footprint bin, if built): a panic path linked
+# into either is a failure (exit 1, QEMU not started); without the llvm tools the check is
+# skipped with a warning. Then runs the firmware under QEMU's mps2-an386 (Cortex-M4F) with
 # -icount shift=0 (1 instruction = 1 ns of virtual time, so SysTick counts instructions);
 # the firmware's JSON lines go to stdout, and its semihosting exit status is this script's.
 set -euo pipefail
@@ -22,9 +24,19 @@ dir=$(dirname "$elf")
     else
         echo "llvm-size not found (Debian package llvm)"
     fi
-    echo "== panic-path check"
-    bash "$here/check-panics.sh" "$elf" || true
-    if [ -x "$dir/footprint" ]; then bash "$here/check-panics.sh" "$dir/footprint" || true; fi
 } >&2
+# check-panics.sh: 0 = no panic path, 1 = some linked (listed), 2 = no llvm tools.
+panic_check() {
+    local st=0
+    bash "$here/check-panics.sh" "$1" >&2 || st=$?
+    case $st in
+        0) ;;
+        2) echo "panic check skipped for $1 (no llvm tools)" >&2 ;;
+        *) echo "FAIL: a panic path is linked into $1 (listed above)" >&2; exit 1 ;;
+    esac
+}
+echo "== panic-path check" >&2
+panic_check "$elf"
+if [ -x "$dir/footprint" ] && [ "$elf" != "$dir/footprint" ]; then panic_check "$dir/footprint"; fi
 exec qemu-system-arm -cpu cortex-m4 -machine mps2-an386 -nographic \
     -semihosting-config enable=on,target=native -icount shift=0 -kernel "$elf" "$@"

@@ -54,6 +54,26 @@ fn pil_equals_host(variant: Variant) {
 }
 
 #[test]
+#[ignore = "needs llvm (llvm-nm, llvm-objdump, llvm-addr2line) and the PIL firmware (cd benches/mcu && cargo build --release --bins); scripts/test-all.sh runs it"]
+fn pil_firmware_links_no_panic_path() {
+    // benches/mcu/check-panics.sh: exit 0 = no panic handler and no core::panicking symbol in
+    // the ELF (LTO + --gc-sections keep them only if reachable code calls them).
+    let elf = mmuav_sim::pil::default_elf();
+    let script = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../benches/mcu/check-panics.sh"
+    );
+    let out = std::process::Command::new("bash")
+        .arg(script)
+        .arg(&elf)
+        .output()
+        .expect("bash");
+    let said = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{}: {said}", elf.display());
+    assert!(said.contains("PASS"), "{said}");
+}
+
+#[test]
 #[ignore = "needs qemu-system-arm and the PIL firmware (cd benches/mcu && cargo build --release --bins); scripts/test-all.sh runs it"]
 fn pil_run_of_scenario2_first_2s_equals_the_host_run_pt2fasmc_and_csmc() {
     let t = std::thread::spawn(|| pil_equals_host(Variant::Csmc));

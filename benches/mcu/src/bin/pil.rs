@@ -34,7 +34,7 @@ use core::ptr::{read_volatile, write_volatile};
 
 use cortex_m_rt::entry;
 use mavlink::dialects::common::{PARAM_SET_DATA, V2_EXTENSION_DATA};
-use mavlink::{MAVLinkV2MessageRaw, MavHeader, MavlinkVersion, MessageData};
+use mavlink::{MAVLinkV2MessageRaw, MavlinkVersion, MessageData};
 use mmuav_core::controller::{Controller, Variant};
 use mmuav_core::signals::{Command, Status};
 
@@ -198,16 +198,39 @@ impl Link {
         }
     }
 
+    /// Frames `m` as MAVLink 2 (unsigned, 8-bit system id) and sends it. The frame is built
+    /// here, not by `MAVLinkV2MessageRaw::serialize_message_data`: its slicing by the payload
+    /// length `ser` returns links bounds checks (a panic path) the compiler cannot remove.
     fn send<D: MessageData>(&mut self, m: &D) {
-        let mut raw = MAVLinkV2MessageRaw::new();
-        let header = MavHeader {
-            system_id: u32::from(wire::FW_SYSTEM),
-            component_id: wire::COMPONENT,
-            sequence: self.seq,
-        };
+        let mut buf = [0u8; 1 + HEADER + 255 + 2];
+        let (head, rest) = buf.split_at_mut(1 + HEADER);
+        let (payload, _) = rest.split_at_mut(255);
+        let len = m.ser(MavlinkVersion::V2, payload).min(255);
+        let id = D::ID.to_le_bytes();
+        head.copy_from_slice(&[
+            STX,
+            len as u8,
+            0,
+            0,
+            self.seq,
+            wire::FW_SYSTEM,
+            wire::COMPONENT,
+            id[0],
+            id[1],
+            id[2],
+        ]);
         self.seq = self.seq.wrapping_add(1);
-        raw.serialize_message_data(header, m);
-        uart::write(raw.raw_bytes());
+        let end = 1 + HEADER + len;
+        let Some(body) = buf.get(1..end) else {
+            return;
+        };
+        let crc = mavlink::calculate_crc(body, D::EXTRA_CRC).to_le_bytes();
+        if let Some(c) = buf.get_mut(end..end + 2) {
+            c.copy_from_slice(&crc);
+        }
+        if let Some(bytes) = buf.get(..end + 2) {
+            uart::write(bytes);
+        }
     }
 
     fn send_step(&mut self, step: u64, c: &Command, rep: &wire::StepReport) {
@@ -237,9 +260,13 @@ struct Params {
 
 impl Params {
     fn name(&self, i: usize) -> &str {
-        let n = &self.names[i];
+        let Some(n) = self.names.get(i) else {
+            return "";
+        };
         let end = n.iter().position(|b| *b == 0).unwrap_or(16);
-        core::str::from_utf8(&n[..end]).unwrap_or("")
+        n.get(..end)
+            .and_then(|b| core::str::from_utf8(b).ok())
+            .unwrap_or("")
     }
 }
 
@@ -337,12 +364,14 @@ fn run(timer: &Timer, cal: &measure::Calibration, painted: usize) -> ! {
     loop {
         match link.read_frame(&mut raw) {
             Frame::Param(p) => {
-                if params.len < MAX_PARAMS {
-                    params.names[params.len] = p.param_id.into();
-                    params.values[params.len] = p.param_value;
-                    params.len += 1;
-                } else {
-                    params.overflow = true;
+                let i = params.len;
+                match (params.names.get_mut(i), params.values.get_mut(i)) {
+                    (Some(name), Some(value)) => {
+                        *name = p.param_id.into();
+                        *value = p.param_value;
+                        params.len += 1;
+                    }
+                    _ => params.overflow = true,
                 }
             }
             Frame::Array(m) if m.kind == wire::ID_INIT => {
@@ -495,7 +524,12 @@ fn init(m: &wire::Frame, params: &Params, slot: &mut Option<Controller>) -> u32 
     if wire::as_int(m.data[1]) != Some(params.len as u32) {
         return wire::READY_PARAM_COUNT;
     }
-    let list = (0..params.len).map(|i| (params.name(i), params.values[i]));
+    let list = (0..params.len).map(|i| {
+        (
+            params.name(i),
+            params.values.get(i).copied().unwrap_or(f32::NAN),
+        )
+    });
     let Ok(cfg) = wire::apply_params(list) else {
         return wire::READY_BAD_PARAM;
     };
