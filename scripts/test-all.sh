@@ -51,6 +51,13 @@ step "mmuav-core builds for the flight MCU (thumbv7em-none-eabihf)"
 cargo build -p mmuav-core --target thumbv7em-none-eabihf --release
 
 step "Rust tests (unit, property, end-to-end), profile ci = release + debug assertions"
+# The property tests (proptest) draw their cases from a fixed seed here, so the test command
+# runs the same cases on every machine and a failure is reproducible (the seed is printed);
+# plain `cargo test` draws a fresh seed each run, which is how new cases are explored
+# (docs/reliability.md, "Property tests"). Committed regressions (proptest-regressions/) run first
+# either way.
+export PROPTEST_RNG_SEED=${PROPTEST_RNG_SEED:-20261218}
+echo "PROPTEST_RNG_SEED=$PROPTEST_RNG_SEED"
 cargo test --workspace --profile ci --no-fail-fast
 
 step "Python client tests (PyIT2FLS oracle, pymavlink, MAVSDK, MAVProxy)"
