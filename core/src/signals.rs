@@ -79,55 +79,50 @@ impl Reference {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash)]
 pub struct Status(pub u16);
 
+bitflags::bitflags! {
+    impl Status: u16 {
+        /// A measurement component was NaN or infinite: the safe command was output.
+        const INVALID_MEASUREMENT = 1 << 0;
+        /// A reference component was NaN or infinite: the safe command was output.
+        const INVALID_REFERENCE = 1 << 1;
+        /// `dt` was not finite or not positive: the safe command was output.
+        const INVALID_DT = 1 << 2;
+        /// The adaptive laws and the observer were not updated this step.
+        const ADAPTATION_FROZEN = 1 << 3;
+        /// The x/y loops asked for more tilt than the limit; `(U5, U6)` was scaled down.
+        const TILT_LIMITED = 1 << 4;
+        /// The rotor forces hit their bounds; `Diagnostics::unallocated` says what is missing.
+        const ALLOCATION_SATURATED = 1 << 5;
+        /// A fuzzy system could not be evaluated (no rule fired, non-finite input); its last good
+        /// output was used.
+        const FUZZY_DEGENERATE = 1 << 6;
+        /// At least one rotor is marked failed (effectiveness 0) and allocation uses the others.
+        const ROTOR_FAILED = 1 << 7;
+        /// A gain estimate was guarded: the 2x2 arm input-gain matrix hit its determinant floor, or
+        /// a thrust/tilt denominator hit its floor.
+        const GAIN_GUARDED = 1 << 8;
+        /// A computed value was non-finite and was replaced by the safe command (should not
+        /// happen; logged as an error).
+        const NUMERIC_FAULT = 1 << 9;
+        /// The rotor monitor ([`crate::fault::rotor_monitor`]) has declared a rotor failed or degraded
+        /// and the allocation uses its estimate (set from the decision on).
+        const ROTOR_FAULT_DETECTED = 1 << 10;
+        /// A rotor is out: yaw is relaxed (its reference follows the measured yaw, only the yaw
+        /// rate is braked where the remaining rotors can, its fuzzy law and observer are frozen).
+        const YAW_RELAXED = 1 << 11;
+        /// The remaining rotors cannot hold the hover (the thrust the altitude law needs exceeds
+        /// what they give with zero roll/pitch torque): controlled descent at full thrust.
+        const HOVER_INFEASIBLE = 1 << 12;
+    }
+}
+
 impl Status {
     /// No flag set.
     pub const OK: Status = Status(0);
-    /// A measurement component was NaN or infinite: the safe command was output.
-    pub const INVALID_MEASUREMENT: Status = Status(1 << 0);
-    /// A reference component was NaN or infinite: the safe command was output.
-    pub const INVALID_REFERENCE: Status = Status(1 << 1);
-    /// `dt` was not finite or not positive: the safe command was output.
-    pub const INVALID_DT: Status = Status(1 << 2);
-    /// The adaptive laws and the observer were not updated this step.
-    pub const ADAPTATION_FROZEN: Status = Status(1 << 3);
-    /// The x/y loops asked for more tilt than the limit; `(U5, U6)` was scaled down.
-    pub const TILT_LIMITED: Status = Status(1 << 4);
-    /// The rotor forces hit their bounds; `Diagnostics::unallocated` says what is missing.
-    pub const ALLOCATION_SATURATED: Status = Status(1 << 5);
-    /// A fuzzy system could not be evaluated (no rule fired, non-finite input); its last good
-    /// output was used.
-    pub const FUZZY_DEGENERATE: Status = Status(1 << 6);
-    /// At least one rotor is marked failed (effectiveness 0) and allocation uses the others.
-    pub const ROTOR_FAILED: Status = Status(1 << 7);
-    /// A gain estimate was guarded: the 2x2 arm input-gain matrix hit its determinant floor, or
-    /// a thrust/tilt denominator hit its floor.
-    pub const GAIN_GUARDED: Status = Status(1 << 8);
-    /// A computed value was non-finite and was replaced by the safe command (should not
-    /// happen; logged as an error).
-    pub const NUMERIC_FAULT: Status = Status(1 << 9);
-    /// The rotor monitor ([`crate::fault::rotor_monitor`]) has declared a rotor failed or degraded
-    /// and the allocation uses its estimate (set from the decision on).
-    pub const ROTOR_FAULT_DETECTED: Status = Status(1 << 10);
-    /// A rotor is out: yaw is relaxed (its reference follows the measured yaw, only the yaw
-    /// rate is braked where the remaining rotors can, its fuzzy law and observer are frozen).
-    pub const YAW_RELAXED: Status = Status(1 << 11);
-    /// The remaining rotors cannot hold the hover (the thrust the altitude law needs exceeds
-    /// what they give with zero roll/pitch torque): controlled descent at full thrust.
-    pub const HOVER_INFEASIBLE: Status = Status(1 << 12);
-
-    /// True when every flag of `other` is set in `self`.
-    pub const fn contains(self, other: Status) -> bool {
-        self.0 & other.0 == other.0
-    }
 
     /// True when no flag is set.
     pub const fn is_ok(self) -> bool {
         self.0 == 0
-    }
-
-    /// Sets the flags of `other`.
-    pub fn insert(&mut self, other: Status) {
-        self.0 |= other.0;
     }
 
     /// True when the step output the safe command (invalid input or numeric fault).
@@ -141,44 +136,10 @@ impl Status {
     }
 }
 
-impl core::ops::BitOr for Status {
-    type Output = Status;
-    fn bitor(self, rhs: Status) -> Status {
-        Status(self.0 | rhs.0)
-    }
-}
-
 impl core::fmt::Display for Status {
+    /// `ok`, or the set flags' names in kebab case joined by `|` (`tilt-limited|rotor-failed`).
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        const NAMES: [(Status, &str); 13] = [
-            (Status::INVALID_MEASUREMENT, "invalid-measurement"),
-            (Status::INVALID_REFERENCE, "invalid-reference"),
-            (Status::INVALID_DT, "invalid-dt"),
-            (Status::ADAPTATION_FROZEN, "adaptation-frozen"),
-            (Status::TILT_LIMITED, "tilt-limited"),
-            (Status::ALLOCATION_SATURATED, "allocation-saturated"),
-            (Status::FUZZY_DEGENERATE, "fuzzy-degenerate"),
-            (Status::ROTOR_FAILED, "rotor-failed"),
-            (Status::GAIN_GUARDED, "gain-guarded"),
-            (Status::NUMERIC_FAULT, "numeric-fault"),
-            (Status::ROTOR_FAULT_DETECTED, "rotor-fault-detected"),
-            (Status::YAW_RELAXED, "yaw-relaxed"),
-            (Status::HOVER_INFEASIBLE, "hover-infeasible"),
-        ];
-        if self.is_ok() {
-            return f.write_str("ok");
-        }
-        let mut first = true;
-        for (flag, name) in NAMES {
-            if self.contains(flag) {
-                if !first {
-                    f.write_str("|")?;
-                }
-                f.write_str(name)?;
-                first = false;
-            }
-        }
-        Ok(())
+        write_flag_names(f, self.iter_names().map(|(n, _)| n))
     }
 }
 
@@ -231,5 +192,75 @@ impl Command {
             .chain(&d.g_hat)
             .chain(&d.unallocated)
             .all(|v| v.is_finite())
+    }
+}
+
+/// Writes a flag set as [`Status`]'s and [`crate::estimation::EstimatorStatus`]'s `Display` do:
+/// `ok` when no flag is set, else each flag's constant name in kebab case (`TILT_LIMITED` ->
+/// `tilt-limited`), joined by `|`.
+pub(crate) fn write_flag_names<'a>(
+    f: &mut core::fmt::Formatter<'_>,
+    names: impl Iterator<Item = &'a str>,
+) -> core::fmt::Result {
+    use core::fmt::Write;
+    let mut first = true;
+    for name in names {
+        if !first {
+            f.write_char('|')?;
+        }
+        first = false;
+        for c in name.chars() {
+            f.write_char(if c == '_' {
+                '-'
+            } else {
+                c.to_ascii_lowercase()
+            })?;
+        }
+    }
+    if first {
+        f.write_str("ok")?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    extern crate std;
+    use std::string::ToString;
+
+    /// The names logs, events.csv and telemetry carry: fixed, whatever produces them.
+    #[test]
+    fn status_names_are_the_logged_ones() {
+        let names = [
+            (Status::INVALID_MEASUREMENT, "invalid-measurement"),
+            (Status::INVALID_REFERENCE, "invalid-reference"),
+            (Status::INVALID_DT, "invalid-dt"),
+            (Status::ADAPTATION_FROZEN, "adaptation-frozen"),
+            (Status::TILT_LIMITED, "tilt-limited"),
+            (Status::ALLOCATION_SATURATED, "allocation-saturated"),
+            (Status::FUZZY_DEGENERATE, "fuzzy-degenerate"),
+            (Status::ROTOR_FAILED, "rotor-failed"),
+            (Status::GAIN_GUARDED, "gain-guarded"),
+            (Status::NUMERIC_FAULT, "numeric-fault"),
+            (Status::ROTOR_FAULT_DETECTED, "rotor-fault-detected"),
+            (Status::YAW_RELAXED, "yaw-relaxed"),
+            (Status::HOVER_INFEASIBLE, "hover-infeasible"),
+        ];
+        for (i, (flag, name)) in names.iter().enumerate() {
+            assert_eq!(flag.0, 1 << i, "{name}");
+            assert_eq!(flag.to_string(), *name);
+        }
+        assert_eq!(Status::OK.to_string(), "ok");
+        assert!(Status::OK.is_ok() && Status::default().is_ok());
+        let s = Status::TILT_LIMITED | Status::ROTOR_FAILED;
+        assert_eq!(s.to_string(), "tilt-limited|rotor-failed");
+        assert!(s.contains(Status::ROTOR_FAILED) && !s.contains(Status::YAW_RELAXED));
+        let mut t = Status::OK;
+        t.insert(Status::NUMERIC_FAULT);
+        assert!(t.is_safe_command() && !s.is_safe_command());
+        // a bit no flag names prints nothing for itself and is kept
+        assert_eq!(Status(1 << 15 | 1 << 4).to_string(), "tilt-limited");
+        assert_eq!(Status(1 << 15).0, 1 << 15);
     }
 }

@@ -124,101 +124,58 @@ pub struct SensorFrame {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash)]
 pub struct EstimatorStatus(pub u32);
 
+bitflags::bitflags! {
+    impl EstimatorStatus: u32 {
+        /// The IMU sample had a NaN or infinite component and was rejected (the last good sample
+        /// propagates the state).
+        const IMU_NON_FINITE = 1 << 0;
+        /// The IMU sample was outside the sensor's full-scale range and was rejected.
+        const IMU_OUT_OF_RANGE = 1 << 1;
+        /// No IMU sample this step (the last good sample propagates the state).
+        const IMU_MISSING = 1 << 2;
+        /// The fix had a NaN or infinite component and was rejected.
+        const FIX_NON_FINITE = 1 << 3;
+        /// The fix was out of range (position beyond the configured bound, negative age or older
+        /// than the fusion buffer holds) and was rejected.
+        const FIX_OUT_OF_RANGE = 1 << 4;
+        /// The fix's position innovation was outside its gate and was rejected.
+        const FIX_GATED = 1 << 5;
+        /// The fix's heading innovation was outside its gate; the heading was not used.
+        const HEADING_GATED = 1 << 6;
+        /// The encoder sample had a NaN or infinite component and was rejected.
+        const ENCODER_NON_FINITE = 1 << 7;
+        /// The encoder sample was outside `[-pi, pi]` and was rejected.
+        const ENCODER_OUT_OF_RANGE = 1 << 8;
+        /// The encoder sample jumped further than the joints can move in one step and was rejected.
+        const ENCODER_GATED = 1 << 9;
+        /// No position fix was fused for longer than the timeout: position and velocity are inertial
+        /// dead reckoning and drift.
+        const DEAD_RECKONING = 1 << 10;
+        /// The estimate has not converged yet (not yet aligned, or its uncertainty is still above
+        /// the configured bound).
+        const NOT_CONVERGED = 1 << 11;
+        /// An internal value became non-finite and that part of the state was reset (should not
+        /// happen; the output stays finite).
+        const NUMERIC_RESET = 1 << 12;
+        /// `dt` was not finite or not in `(0, 0.1]` s: nothing was propagated this step.
+        const INVALID_DT = 1 << 13;
+    }
+}
+
 impl EstimatorStatus {
     /// No flag set.
     pub const OK: EstimatorStatus = EstimatorStatus(0);
-    /// The IMU sample had a NaN or infinite component and was rejected (the last good sample
-    /// propagates the state).
-    pub const IMU_NON_FINITE: EstimatorStatus = EstimatorStatus(1 << 0);
-    /// The IMU sample was outside the sensor's full-scale range and was rejected.
-    pub const IMU_OUT_OF_RANGE: EstimatorStatus = EstimatorStatus(1 << 1);
-    /// No IMU sample this step (the last good sample propagates the state).
-    pub const IMU_MISSING: EstimatorStatus = EstimatorStatus(1 << 2);
-    /// The fix had a NaN or infinite component and was rejected.
-    pub const FIX_NON_FINITE: EstimatorStatus = EstimatorStatus(1 << 3);
-    /// The fix was out of range (position beyond the configured bound, negative age or older
-    /// than the fusion buffer holds) and was rejected.
-    pub const FIX_OUT_OF_RANGE: EstimatorStatus = EstimatorStatus(1 << 4);
-    /// The fix's position innovation was outside its gate and was rejected.
-    pub const FIX_GATED: EstimatorStatus = EstimatorStatus(1 << 5);
-    /// The fix's heading innovation was outside its gate; the heading was not used.
-    pub const HEADING_GATED: EstimatorStatus = EstimatorStatus(1 << 6);
-    /// The encoder sample had a NaN or infinite component and was rejected.
-    pub const ENCODER_NON_FINITE: EstimatorStatus = EstimatorStatus(1 << 7);
-    /// The encoder sample was outside `[-pi, pi]` and was rejected.
-    pub const ENCODER_OUT_OF_RANGE: EstimatorStatus = EstimatorStatus(1 << 8);
-    /// The encoder sample jumped further than the joints can move in one step and was rejected.
-    pub const ENCODER_GATED: EstimatorStatus = EstimatorStatus(1 << 9);
-    /// No position fix was fused for longer than the timeout: position and velocity are inertial
-    /// dead reckoning and drift.
-    pub const DEAD_RECKONING: EstimatorStatus = EstimatorStatus(1 << 10);
-    /// The estimate has not converged yet (not yet aligned, or its uncertainty is still above
-    /// the configured bound).
-    pub const NOT_CONVERGED: EstimatorStatus = EstimatorStatus(1 << 11);
-    /// An internal value became non-finite and that part of the state was reset (should not
-    /// happen; the output stays finite).
-    pub const NUMERIC_RESET: EstimatorStatus = EstimatorStatus(1 << 12);
-    /// `dt` was not finite or not in `(0, 0.1]` s: nothing was propagated this step.
-    pub const INVALID_DT: EstimatorStatus = EstimatorStatus(1 << 13);
-
-    /// True when every flag of `other` is set in `self`.
-    pub const fn contains(self, other: EstimatorStatus) -> bool {
-        self.0 & other.0 == other.0
-    }
 
     /// True when no flag is set.
     pub const fn is_ok(self) -> bool {
         self.0 == 0
     }
-
-    /// Sets the flags of `other`.
-    pub fn insert(&mut self, other: EstimatorStatus) {
-        self.0 |= other.0;
-    }
-}
-
-impl core::ops::BitOr for EstimatorStatus {
-    type Output = EstimatorStatus;
-    fn bitor(self, rhs: EstimatorStatus) -> EstimatorStatus {
-        EstimatorStatus(self.0 | rhs.0)
-    }
 }
 
 impl core::fmt::Display for EstimatorStatus {
+    /// `ok`, or the set flags' names in kebab case joined by `|` (`tilt-limited|rotor-failed`).
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        const NAMES: [(EstimatorStatus, &str); 14] = [
-            (EstimatorStatus::IMU_NON_FINITE, "imu-non-finite"),
-            (EstimatorStatus::IMU_OUT_OF_RANGE, "imu-out-of-range"),
-            (EstimatorStatus::IMU_MISSING, "imu-missing"),
-            (EstimatorStatus::FIX_NON_FINITE, "fix-non-finite"),
-            (EstimatorStatus::FIX_OUT_OF_RANGE, "fix-out-of-range"),
-            (EstimatorStatus::FIX_GATED, "fix-gated"),
-            (EstimatorStatus::HEADING_GATED, "heading-gated"),
-            (EstimatorStatus::ENCODER_NON_FINITE, "encoder-non-finite"),
-            (
-                EstimatorStatus::ENCODER_OUT_OF_RANGE,
-                "encoder-out-of-range",
-            ),
-            (EstimatorStatus::ENCODER_GATED, "encoder-gated"),
-            (EstimatorStatus::DEAD_RECKONING, "dead-reckoning"),
-            (EstimatorStatus::NOT_CONVERGED, "not-converged"),
-            (EstimatorStatus::NUMERIC_RESET, "numeric-reset"),
-            (EstimatorStatus::INVALID_DT, "invalid-dt"),
-        ];
-        if self.is_ok() {
-            return f.write_str("ok");
-        }
-        let mut first = true;
-        for (flag, name) in NAMES {
-            if self.contains(flag) {
-                if !first {
-                    f.write_str("|")?;
-                }
-                f.write_str(name)?;
-                first = false;
-            }
-        }
-        Ok(())
+        crate::signals::write_flag_names(f, self.iter_names().map(|(n, _)| n))
     }
 }
 
@@ -477,6 +434,25 @@ mod config_tests {
         let s = EstimatorStatus::FIX_GATED | EstimatorStatus::DEAD_RECKONING;
         assert_eq!(s.to_string(), "fix-gated|dead-reckoning");
         assert!(s.contains(EstimatorStatus::FIX_GATED) && !s.is_ok());
+        let names = [
+            "imu-non-finite",
+            "imu-out-of-range",
+            "imu-missing",
+            "fix-non-finite",
+            "fix-out-of-range",
+            "fix-gated",
+            "heading-gated",
+            "encoder-non-finite",
+            "encoder-out-of-range",
+            "encoder-gated",
+            "dead-reckoning",
+            "not-converged",
+            "numeric-reset",
+            "invalid-dt",
+        ];
+        for (i, name) in names.iter().enumerate() {
+            assert_eq!(EstimatorStatus(1 << i).to_string(), *name);
+        }
     }
 }
 
