@@ -19,6 +19,9 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 #[allow(dead_code)]
+#[path = "../benches/mcu/src/estimator_load.rs"]
+mod estimator_load;
+#[allow(dead_code)]
 #[path = "../benches/mcu/src/trajectory.rs"]
 mod trajectory;
 #[allow(dead_code)]

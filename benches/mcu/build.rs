@@ -6,12 +6,17 @@
 //!   firmware includes and must reproduce. Expected commands therefore always belong to the core
 //!   being built; only the inputs are stored in the repository;
 //! - the same with the multi-rate option on (`FIS_DIV = MULTIRATE_DIV` for every variant):
-//!   `$OUT_DIR/host_commands_multirate.bin`.
+//!   `$OUT_DIR/host_commands_multirate.bin`;
+//! - the estimator's items (`src/estimator_load.rs`): the host's estimates on the sensor samples
+//!   made from the trajectory -> `$OUT_DIR/host_estimates.bin`.
 use std::{env, fs, path::PathBuf};
 
 use mmuav_core::controller::{Controller, Variant};
 use mmuav_core::params::ControllerConfig;
 
+#[allow(dead_code)]
+#[path = "src/estimator_load.rs"]
+mod estimator_load;
 #[allow(dead_code)]
 #[path = "src/trajectory.rs"]
 mod trajectory;
@@ -28,6 +33,7 @@ fn main() {
     println!("cargo:rerun-if-changed=memory.x");
     println!("cargo:rerun-if-changed=data/trajectory.bin");
     println!("cargo:rerun-if-changed=src/trajectory.rs");
+    println!("cargo:rerun-if-changed=src/estimator_load.rs");
 
     let bytes = fs::read("data/trajectory.bin").unwrap_or_else(|e| {
         panic!("data/trajectory.bin: {e} (see data/README.md to regenerate it)")
@@ -45,6 +51,25 @@ fn main() {
     ] {
         host_table(&t, &cfg, &out.join(file));
     }
+    estimates(&t, &out.join("host_estimates.bin"));
+}
+
+/// The host's estimates on the estimator items' sensor streams, written to `path`.
+fn estimates(t: &Trajectory, path: &std::path::Path) {
+    use estimator_load as el;
+    let mut est = el::estimator(t).expect("the default estimator configuration is valid");
+    let mut words = Vec::new();
+    let hash = el::replay(t, &mut est, |k, w| {
+        if k % el::SUB == 0 {
+            words.extend_from_slice(&word_bytes::<{ el::EST_WORDS }, { el::EST_WORDS * 4 }>(w));
+        }
+    });
+    let mut est = el::estimator(t).expect("the default estimator configuration is valid");
+    let hash_stressed = el::replay_stressed(t, &mut est);
+    let n = (words.len() / (el::EST_WORDS * 4)) as u32;
+    let mut table = el::table_header(n, hash, hash_stressed).to_vec();
+    table.extend_from_slice(&words);
+    fs::write(path, table).unwrap_or_else(|e| panic!("write {}: {e}", path.display()));
 }
 
 /// The host's commands of every variant under `cfg` on the trajectory, written to `path`.

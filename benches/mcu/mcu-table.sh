@@ -41,6 +41,11 @@ for d in mcu:
         what = "host equality" if d["item"] == "host_equality" else "host equality, multi-rate option on,"
         print(f"{what} {d['variant']}: {d['compared']} words, {d['bit_identical']} bit-identical, "
               f"{d['failed']} outside tolerance, max |diff| {d['max_abs_diff']}: {'PASS' if d['pass'] else 'FAIL'}")
+    elif d["item"] == "host_equality_estimator":
+        print(f"host equality estimator: {d['steps']} realistic and {d['stressed_steps']} stressed steps, "
+              f"hashes of every estimate's bits equal: {d['all_steps_hash_equal']} / {d['stressed_hash_equal']}; "
+              f"{d['compared']} words compared (every 10th step), {d['bit_identical']} bit-identical, "
+              f"max |diff| {d['max_abs_diff']}: {'PASS' if d['pass'] else 'FAIL'}")
     elif d["item"] == "trig_accuracy":
         print(f"sin/cos accuracy {d['implementation']} (8001 angles in [-4, 4] rad, against f64): "
               f"max |error| {d['max_abs_error']}, max ulp {d['max_ulp']} (where |value| > 1e-3)")

@@ -14,6 +14,8 @@
 #![no_std]
 #![no_main]
 
+#[allow(dead_code)]
+mod estimator_load;
 mod log_shim;
 mod measure;
 mod out;
@@ -51,6 +53,8 @@ static HOST_COMMANDS: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/host_com
 /// The same with the multi-rate option on (`trajectory::MULTIRATE_DIV`), also from build.rs.
 static HOST_COMMANDS_MULTIRATE: &[u8] =
     include_bytes!(concat!(env!("OUT_DIR"), "/host_commands_multirate.bin"));
+/// The host's estimates on the estimator items' sensor streams, also from build.rs.
+static HOST_ESTIMATES: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/host_estimates.bin"));
 
 /// Samples kept per item for the median (min and max see every call).
 const CAP: usize = 2560;
@@ -164,6 +168,7 @@ fn main() -> ! {
             ok = false;
         }
     }
+    ok &= estimator_equality(&traj);
     out::print(format_args!(
         "{{\"item\":\"log\",\"records_printed\":{},\"note\":\"log level Info during the check, off while timing\"}}\n",
         log_shim::records()
@@ -318,11 +323,69 @@ impl core::fmt::Display for FirstFailed {
     }
 }
 
+/// The estimator's host equality: every estimate of the realistic and the stressed stream
+/// (hashes of their bits) and every `SUB`-th realistic one word by word against the host's
+/// (`host_equality_estimator` line); true when all are bit-identical.
+fn estimator_equality(traj: &Trajectory) -> bool {
+    use estimator_load as el;
+    let (Some(host), Some(mut est), Some(mut est2)) = (
+        el::HostEstimates::parse(HOST_ESTIMATES),
+        el::estimator(traj),
+        el::estimator(traj),
+    ) else {
+        out::print(format_args!(
+            "{{\"item\":\"error\",\"message\":\"host estimates or estimator configuration\"}}\n"
+        ));
+        return false;
+    };
+    let (mut compared, mut differing, mut first) = (0u32, 0u32, u32::MAX);
+    let mut max_abs = 0.0f32;
+    let hash = el::replay(traj, &mut est, |k, w| {
+        if k % el::SUB != 0 {
+            return;
+        }
+        let Some(want) = host.get(k / el::SUB) else {
+            differing += 1;
+            return;
+        };
+        for (a, b) in w.iter().zip(want.iter()) {
+            compared += 1;
+            if a.to_bits() != b.to_bits() {
+                differing += 1;
+                if first == u32::MAX {
+                    first = k as u32;
+                }
+                let d = (a - b).abs();
+                if d.is_finite() {
+                    max_abs = max_abs.max(d);
+                }
+            }
+        }
+    });
+    let hash_stressed = el::replay_stressed(traj, &mut est2);
+    let pass =
+        differing == 0 && compared > 0 && hash == host.hash && hash_stressed == host.hash_stressed;
+    out::print(format_args!(
+        "{{\"item\":\"host_equality_estimator\",\"steps\":{},\"stressed_steps\":{},\"compared\":{},\"bit_identical\":{},\"max_abs_diff\":{},\"first_differing_step\":{},\"all_steps_hash_equal\":{},\"stressed_hash_equal\":{},\"pass\":{}}}\n",
+        el::steps(traj),
+        el::WORST_STEPS,
+        compared,
+        compared - differing.min(compared),
+        Sci(max_abs),
+        FirstFailed(first),
+        hash == host.hash,
+        hash_stressed == host.hash_stressed,
+        pass
+    ));
+    pass
+}
+
 /// Bytes of the core's types as this firmware holds them.
 fn memory() {
     out::print(format_args!(
-        "{{\"item\":\"memory\",\"controller_bytes\":{},\"command_bytes\":{},\"measurement_bytes\":{},\"reference_bytes\":{},\"rule_base_2x3_bytes\":{},\"rule_base_4x3_bytes\":{},\"firing_81_bytes\":{},\"reduction_81_bytes\":{},\"sort_order_81_bytes\":{}}}\n",
+        "{{\"item\":\"memory\",\"controller_bytes\":{},\"estimator_bytes\":{},\"command_bytes\":{},\"measurement_bytes\":{},\"reference_bytes\":{},\"rule_base_2x3_bytes\":{},\"rule_base_4x3_bytes\":{},\"firing_81_bytes\":{},\"reduction_81_bytes\":{},\"sort_order_81_bytes\":{}}}\n",
         size_of::<Controller>(),
+        size_of::<mmuav_core::estimation::Estimator>(),
         size_of::<Command>(),
         size_of::<Measurement>(),
         size_of::<Reference>(),
@@ -357,5 +420,39 @@ fn stack_peaks(traj: &Trajectory) {
                 v.name()
             )),
         }
+    }
+    // The estimator: the peak over the realistic steps of two stored intervals (one with a fix)
+    // and over the stressed steps of four bursts (each falling due in one step).
+    use estimator_load as el;
+    let Some(mut est) = el::estimator(traj) else {
+        return;
+    };
+    let mut peak: Option<usize> = Some(0);
+    for k in 0..2 * el::SUB {
+        let Some((dt, f)) = el::frame(traj, k) else {
+            return;
+        };
+        let (b, _) = stack::peak(|| est.step(dt, &f));
+        peak = peak.zip(b).map(|(p, b)| p.max(b));
+    }
+    let Some(mut est) = el::estimator(traj) else {
+        return;
+    };
+    let mut rng = el::Rng::new(el::WORST_SEED);
+    for n in 0..4 * el::BURST {
+        let Some((dt, f)) = el::stress(traj, &mut rng, n) else {
+            return;
+        };
+        let (b, _) = stack::peak(|| est.step(dt, &f));
+        peak = peak.zip(b).map(|(p, b)| p.max(b));
+    }
+    match peak {
+        Some(b) => out::print(format_args!(
+            "{{\"item\":\"stack\",\"variant\":\"estimator\",\"step_peak_bytes\":{}}}\n",
+            b
+        )),
+        None => out::print(format_args!(
+            "{{\"item\":\"stack\",\"variant\":\"estimator\",\"step_peak_bytes\":\"over the painted 64 KiB\"}}\n"
+        )),
     }
 }

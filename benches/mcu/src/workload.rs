@@ -63,11 +63,13 @@ pub enum Item {
     // last, so the other items' indices (and the seeds derived from them) stay
     Pt2fasmcMultirateStep,
     Pt2fasmcMultirateStepWorst,
+    EstimatorStep,
+    EstimatorStepWorst,
 }
 
 impl Item {
     /// Every item, in output order.
-    pub const ALL: [Item; 37] = [
+    pub const ALL: [Item; 39] = [
         Item::CsmcStep,
         Item::AdaptiveT2Step,
         Item::Pt2fasmcStep,
@@ -105,6 +107,8 @@ impl Item {
         Item::AllocationWorst,
         Item::Pt2fasmcMultirateStep,
         Item::Pt2fasmcMultirateStepWorst,
+        Item::EstimatorStep,
+        Item::EstimatorStepWorst,
     ];
     /// Number of items.
     pub const COUNT: usize = Self::ALL.len();
@@ -154,6 +158,8 @@ impl Item {
             Item::TrigMicromath => "trig_micromath_sincos",
             Item::Allocation => "allocation",
             Item::AllocationWorst => "allocation_worst",
+            Item::EstimatorStep => "estimator_step",
+            Item::EstimatorStepWorst => "estimator_step_worst",
         }
     }
 
@@ -823,5 +829,40 @@ pub fn run_all<P: Probe>(
     fuzzy::<P, 4, 81>(p, traj);
     trig(p, traj);
     allocation(p, traj);
+    estimator(p, traj);
     eq
+}
+
+/// `Estimator::step` at 1 kHz along the trajectory, then on the stressed stream (every fix
+/// arriving, bursts falling due together, gates hit; `crate::estimator_load`).
+pub fn estimator<P: Probe>(p: &mut P, traj: &Trajectory) {
+    use crate::estimator_load as el;
+    if p.wants(Item::EstimatorStep) {
+        if let Some(mut est) = el::estimator(traj) {
+            for k in 0..el::steps(traj) {
+                let Some((dt, f)) = el::frame(traj, k) else {
+                    break;
+                };
+                let e = p.measure(Item::EstimatorStep, || est.step(dt, black_box(&f)));
+                p.note(Item::EstimatorStep, "status_bits", e.status.0, Keep::Or);
+            }
+        }
+    }
+    if p.wants(Item::EstimatorStepWorst) {
+        if let Some(mut est) = el::estimator(traj) {
+            let mut rng = el::Rng::new(el::WORST_SEED);
+            for n in 0..el::WORST_STEPS {
+                let Some((dt, f)) = el::stress(traj, &mut rng, n) else {
+                    break;
+                };
+                let e = p.measure(Item::EstimatorStepWorst, || est.step(dt, black_box(&f)));
+                p.note(
+                    Item::EstimatorStepWorst,
+                    "status_bits",
+                    e.status.0,
+                    Keep::Or,
+                );
+            }
+        }
+    }
 }

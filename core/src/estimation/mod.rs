@@ -664,7 +664,7 @@ impl Estimator {
                 self.att.reset(self.cfg.gyro_cutoff_hz);
             }
             if !self.pos.is_finite() {
-                self.pos = PositionFilter::new();
+                self.pos.reset();
             }
             if !self.joints.is_finite() {
                 self.joints = JointFilter::new(self.cfg.joint_rate_cutoff_hz);

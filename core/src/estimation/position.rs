@@ -203,9 +203,33 @@ impl PositionFilter {
         }
     }
 
+    /// Back to [`PositionFilter::new`]'s state, field by field in place: `*self = Self::new()`
+    /// would build the 5 KiB history buffer as a temporary in the caller's stack frame (on the
+    /// Cortex-M4F it put [`crate::estimation::Estimator::step`]'s peak stack at 6.3 KiB, for a
+    /// branch that never runs in normal operation).
+    pub fn reset(&mut self) {
+        self.xh = [[0.0; 4]; 3];
+        self.ph = [[[0.0; 4]; 4]; 3];
+        self.now = [[0.0; 2]; 3];
+        for e in self.buf.iter_mut() {
+            *e = Entry::default();
+        }
+        self.head = 0;
+        self.len = 0;
+        self.span = 0.0;
+        self.psi_h = 0.0;
+        self.handed = [0.0; 3];
+        for p in self.pending.iter_mut() {
+            *p = Pending::default();
+        }
+        self.n_pending = 0;
+        self.since_fused = 0.0;
+        self.initialised = false;
+    }
+
     /// Starts from position `p` and velocity `v` with the [`INITIAL_STD`] uncertainty.
     pub fn initialise(&mut self, pp: &PositionParams, p: &[f32; 3], v: &[f32; 3], psi: f32) {
-        *self = Self::new();
+        self.reset();
         for i in 0..3 {
             self.xh[i] = [p[i], v[i], 0.0, 0.0];
             self.now[i] = [0.0, 0.0];
