@@ -31,6 +31,7 @@ pub mod metrics;
 pub mod output;
 pub mod pil;
 pub mod plant;
+mod plot_style;
 pub mod plots;
 pub mod rotor_out;
 pub mod runner;

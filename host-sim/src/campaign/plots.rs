@@ -9,24 +9,9 @@
 //! Text uses the embedded Ubuntu Light of `epaint_default_fonts`, as the scenario plots do.
 
 use super::table::{Meta, Table};
+use crate::plot_style::font;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
-
-const FONT: &str = "mmuav-campaign-sans";
-
-fn register_font() -> Result<(), String> {
-    static DONE: OnceLock<Result<(), String>> = OnceLock::new();
-    DONE.get_or_init(|| {
-        plotters::style::register_font(FONT, FontStyle::Normal, epaint_default_fonts::UBUNTU_LIGHT)
-            .map_err(|_| "the embedded Ubuntu Light font is not valid".to_string())
-    })
-    .clone()
-}
-
-fn font(size: u32) -> TextStyle<'static> {
-    (FONT, size).into_font().color(&BLACK)
-}
 
 const KEPT: RGBColor = RGBColor(44, 160, 44);
 const LOST: RGBColor = RGBColor(214, 39, 40);
@@ -263,7 +248,7 @@ fn distributions(path: &Path, meta: &Meta, t: &Table) -> Result<bool, String> {
 /// Draw every campaign plot into `dir`; returns the files written (a plot with no data, e.g.
 /// rotor faults in a campaign without them, is left out).
 pub fn draw(dir: &Path, meta: &Meta, t: &Table) -> Result<Vec<PathBuf>, String> {
-    register_font()?;
+    crate::plot_style::register_fonts()?;
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let mut out = Vec::new();
     let loe = per_controller(meta, t, |c, r| {

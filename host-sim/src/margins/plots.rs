@@ -5,36 +5,11 @@
 
 use super::MarginsReport;
 use crate::loop_break::LoopGroup;
+use crate::plot_style::{controller_color, font};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
-use std::sync::OnceLock;
 
-const FONT: &str = "mmuav-margins-sans";
-
-fn register_font() -> Result<(), String> {
-    static DONE: OnceLock<Result<(), String>> = OnceLock::new();
-    DONE.get_or_init(|| {
-        plotters::style::register_font(FONT, FontStyle::Normal, epaint_default_fonts::UBUNTU_LIGHT)
-            .map_err(|_| "the embedded Ubuntu Light font is not valid".to_string())
-    })
-    .clone()
-}
-
-fn font(size: u32) -> TextStyle<'static> {
-    (FONT, size).into_font().color(&BLACK)
-}
-
-const COLORS: [RGBColor; 8] = [
-    RGBColor(140, 86, 75),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(255, 127, 14),
-    RGBColor(31, 119, 180),
-    RGBColor(44, 160, 44),
-    RGBColor(23, 190, 207),
-    RGBColor(127, 127, 127),
-];
 const TARGET: RGBColor = RGBColor(90, 90, 90);
 
 /// True when `dir` holds no `margins.json` (a finished result is not overwritten).
@@ -44,7 +19,7 @@ pub fn out_is_free(dir: &Path) -> bool {
 
 /// Draw `margins.png` and `margins.svg` into `dir`.
 pub fn draw(dir: &Path, r: &MarginsReport) -> Result<(), String> {
-    register_font()?;
+    crate::plot_style::register_fonts()?;
     let size = (1600, 1100);
     let png = dir.join("margins.png");
     let svg = dir.join("margins.svg");
@@ -80,7 +55,7 @@ fn render<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, r: &MarginsReport) 
     let names: Vec<&String> = r.variants.keys().collect();
     let mut x = 20;
     for (i, n) in names.iter().enumerate() {
-        let c = COLORS[i % COLORS.len()];
+        let c = controller_color(n, i);
         legend.draw(&Rectangle::new([(x, 10), (x + 18, 26)], c.filled()))?;
         legend.draw(&Text::new(n.to_string(), (x + 24, 8), font(18)))?;
         x += 40 + 10 * n.len() as i32;
@@ -144,7 +119,7 @@ fn render<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, r: &MarginsReport) 
         TARGET.stroke_width(2),
     )))?;
     for (j, (v, m)) in r.variants.iter().enumerate() {
-        let c = COLORS[j % COLORS.len()];
+        let c = controller_color(v, j);
         for (gi, g) in groups.iter().enumerate() {
             let Some(&d) = m.delay_margin_s.get(g.name()) else {
                 continue;
@@ -197,7 +172,7 @@ fn render<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, r: &MarginsReport) 
         TARGET.mix(0.4).stroke_width(1),
     )))?;
     for (j, (v, m)) in r.variants.iter().enumerate() {
-        let c = COLORS[j % COLORS.len()];
+        let c = controller_color(v, j);
         for (gi, g) in groups.iter().enumerate() {
             let Some(&[lo, hi]) = m.gain_range.get(g.name()) else {
                 continue;

@@ -45,7 +45,8 @@ use plotters::prelude::*;
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
+
+use crate::plot_style::{controller_color, font};
 
 mod bars;
 mod catalogue;
@@ -147,56 +148,15 @@ pub enum PlotError {
 // Style
 // ---------------------------------------------------------------------------------------------
 
-const FONT: &str = "sans-serif";
 const REF_COLOR: RGBColor = RGBColor(0, 0, 0);
 const GRID_COLOR: RGBColor = RGBColor(215, 215, 215);
 const LIGHT_GRID_COLOR: RGBColor = RGBColor(240, 240, 240);
 const EVENT_COLOR: RGBColor = RGBColor(120, 120, 120);
 const PAPER_COLOR: RGBColor = RGBColor(150, 150, 150);
-/// Palette of controllers beyond the four known ones.
-const PALETTE: [RGBColor; 6] = [
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(188, 189, 34),
-    RGBColor(23, 190, 207),
-    RGBColor(127, 127, 127),
-];
 
-fn controller_color(name: &str, index: usize) -> RGBColor {
-    match name {
-        "csmc" => RGBColor(214, 39, 40),
-        "adaptive-t2" => RGBColor(255, 127, 14),
-        "pt2fasmc" => RGBColor(31, 119, 180),
-        "pt2fasmc-type1" => RGBColor(44, 160, 44),
-        "csmc-paper" => RGBColor(140, 86, 75),
-        "csmc-dob" => RGBColor(148, 103, 189),
-        "pt2fasmc-usd" => RGBColor(23, 190, 207),
-        _ => PALETTE[index % PALETTE.len()],
-    }
-}
-
-/// Registers the embedded typeface once per process.
+/// Registers the embedded typefaces once per process ([`crate::plot_style`]).
 fn register_fonts() -> Result<(), PlotError> {
-    static DONE: OnceLock<Result<(), String>> = OnceLock::new();
-    DONE.get_or_init(|| {
-        plotters::style::register_font(FONT, FontStyle::Normal, epaint_default_fonts::UBUNTU_LIGHT)
-            .map_err(|_| {
-                "Ubuntu-Light from epaint_default_fonts is not a valid font".to_string()
-            })?;
-        plotters::style::register_font(
-            "monospace",
-            FontStyle::Normal,
-            epaint_default_fonts::HACK_REGULAR,
-        )
-        .map_err(|_| "Hack-Regular from epaint_default_fonts is not a valid font".to_string())
-    })
-    .clone()
-    .map_err(PlotError::Font)
-}
-
-fn font(size: u32) -> TextStyle<'static> {
-    (FONT, size).into_font().color(&BLACK)
+    crate::plot_style::register_fonts().map_err(PlotError::Font)
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
