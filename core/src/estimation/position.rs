@@ -115,8 +115,11 @@ pub struct FuseReport {
     pub gated: bool,
     /// A fix reset the position (first fix, or after the timeout).
     pub reset: bool,
-    /// The heading of the newest due fix with one, and the yaw estimate at its time.
+    /// The heading of the fused fix, if it has one and passed the gate, and the yaw estimate at
+    /// its time.
     pub heading: Option<(f32, f32)>,
+    /// Due fixes dropped because a newer one was due in the same step (a backlog).
+    pub superseded: usize,
     /// `[b_x, b_y]` and `[c_x, c_y]` at the current time, handed over to the attitude (the
     /// filter's own are reset to 0), when a fix was fused.
     pub handover: Option<([f32; 2], [f32; 2])>,
@@ -439,22 +442,39 @@ impl PositionFilter {
         }
     }
 
-    /// Fuses every queued fix the horizon has reached.
+    /// Fuses the newest queued fix the horizon has reached and drops the older due ones, as
+    /// EKF2's observation buffers do (`RingBuffer::pop_first_older_than`: the newest sample
+    /// older than the fusion horizon is taken and every older one discarded): one fusion per
+    /// step whatever arrives, so the step's cost is fixed. In steady flight one fix at most falls
+    /// due per step (the sources run at 5-100 Hz against a 1 kHz loop); several fall due together
+    /// only after a stalled link delivers a backlog, whose older fixes the newest supersedes.
     pub fn fuse_due(&mut self, pp: &PositionParams) -> FuseReport {
         let mut rep = FuseReport::default();
         let due_age = self.span - 0.5 * self.last_dt();
-        let mut kept = 0;
+        let n = self.n_pending.min(PENDING);
+        // The newest due fix: the smallest age among the due ones (the later queued on a tie).
+        let mut newest: Option<(usize, Pending)> = None;
+        for (k, f) in self.pending.iter().take(n).enumerate() {
+            if f.age >= due_age && newest.is_none_or(|(_, g)| f.age <= g.age) {
+                newest = Some((k, *f));
+            }
+        }
         let mut fused = false;
-        for k in 0..self.n_pending.min(PENDING) {
+        if let Some((_, f)) = newest {
+            let (gated, reset) = self.fuse(pp, &f.z);
+            rep.gated = gated;
+            rep.reset = reset;
+            fused = !gated && !reset;
+            if f.has_yaw && !gated {
+                rep.heading = Some((f.yaw, self.psi_h));
+            }
+        }
+        let newest = newest.map(|(k, _)| k);
+        let mut kept = 0;
+        for k in 0..n {
             let f = self.pending[k];
             if f.age >= due_age {
-                let (gated, reset) = self.fuse(pp, &f.z);
-                rep.gated |= gated;
-                rep.reset |= reset;
-                fused |= !gated && !reset;
-                if f.has_yaw && !gated {
-                    rep.heading = Some((f.yaw, self.psi_h));
-                }
+                rep.superseded += usize::from(Some(k) != newest);
             } else if let Some(slot) = self.pending.get_mut(kept) {
                 *slot = f;
                 kept += 1;
@@ -633,5 +653,45 @@ mod tests {
         }
         let (p, _) = f.output();
         assert!(worst < 1e-3, "worst {worst} {p:?} {:?}", f.xh);
+    }
+
+    /// A backlog (a stalled link delivering five fixes that fall due in one step) costs one
+    /// fusion: the newest is fused, the four older are dropped and counted, and the filter ends
+    /// exactly where fusing the newest alone leaves it.
+    #[test]
+    fn a_backlog_of_due_fixes_fuses_only_the_newest() {
+        let pp = params();
+        let dt = 0.001f32;
+        let mut with_backlog = PositionFilter::new();
+        let mut newest_only = PositionFilter::new();
+        for f in [&mut with_backlog, &mut newest_only] {
+            for _ in 0..20 {
+                f.predict(&pp, dt, &[0.0; 3], 0.0);
+            }
+            assert!(f.add_fix(&[0.0, 0.0, 1.0], None, 0.005));
+            for _ in 0..10 {
+                f.predict(&pp, dt, &[0.0; 3], 0.0);
+                let _ = f.fuse_due(&pp);
+            }
+        }
+        // Fixes of ages 9..5 ms (older ones first, 0.1 mm apart) reach the horizon together.
+        for (m, age) in [0.009f32, 0.008, 0.007, 0.006, 0.005].iter().enumerate() {
+            let z = [1e-4 * m as f32, 0.0, 1.0];
+            assert!(with_backlog.add_fix(&z, None, *age));
+        }
+        assert!(newest_only.add_fix(&[4e-4, 0.0, 1.0], None, 0.005));
+        for f in [&mut with_backlog, &mut newest_only] {
+            f.predict(&pp, dt, &[0.0; 3], 0.0);
+        }
+        let rep = with_backlog.fuse_due(&pp);
+        let alone = newest_only.fuse_due(&pp);
+        assert_eq!(rep.superseded, 4);
+        assert_eq!(alone.superseded, 0);
+        assert!(rep.handover.is_some() && !rep.gated, "{rep:?} {alone:?}");
+        assert_eq!(with_backlog.output(), newest_only.output());
+        assert_eq!(with_backlog.horizon(), newest_only.horizon());
+        assert_eq!(with_backlog.bias(), newest_only.bias());
+        assert_eq!(with_backlog.position_std(), newest_only.position_std());
+        assert_eq!(rep.handover, alone.handover);
     }
 }
