@@ -74,22 +74,8 @@ fn report(meta: &Meta, out: &std::path::Path, rows: &[Vec<String>], header: &[St
     println!("wrote {}", out.display());
 }
 
-/// Divergences are expected in a campaign and land in runs.csv: the simulator's warning for
-/// each would drown the progress bar, so only errors are logged unless RUST_LOG says otherwise.
-fn quiet() {
-    if std::env::var_os("RUST_LOG").is_none() {
-        log::set_max_level(log::LevelFilter::Error);
-    }
-}
-
 pub fn campaign(a: CampaignArgs) -> Result<(), String> {
-    quiet();
-    if let Some(j) = a.jobs {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(j.max(1))
-            .build_global()
-            .map_err(|e| format!("--jobs: {e}"))?;
-    }
+    crate::cli_batch::batch_setup(a.jobs)?;
     let c = Campaign::load(&a.campaign, a.runs).map_err(|e| e.to_string())?;
     let fingerprint = format!("{:016x}", c.fingerprint);
     let controllers: Vec<String> = c.controllers.iter().map(|v| v.name().to_string()).collect();

@@ -32,22 +32,8 @@ pub struct MarginsArgs {
     pub jobs: Option<usize>,
 }
 
-/// Divergences are expected while searching for a margin: only errors are logged unless
-/// RUST_LOG says otherwise.
-fn quiet() {
-    if std::env::var_os("RUST_LOG").is_none() {
-        log::set_max_level(log::LevelFilter::Error);
-    }
-}
-
 pub fn margins(a: MarginsArgs) -> Result<(), String> {
-    quiet();
-    if let Some(j) = a.jobs {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(j.max(1))
-            .build_global()
-            .map_err(|e| format!("--jobs: {e}"))?;
-    }
+    crate::cli_batch::batch_setup(a.jobs)?;
     let sc = Scenario::load(&a.scenario).map_err(|e| e.to_string())?;
     if !(a.max_delay_ms.is_finite() && a.max_delay_ms >= 0.0) {
         return Err(format!(

@@ -5,6 +5,7 @@
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
+mod cli_batch;
 mod cli_campaign;
 mod cli_fuzzy;
 mod cli_margins;
