@@ -28,6 +28,7 @@ use mavlink::dialects::common::{
 };
 use mavlink::{MAVLinkV2MessageRaw, MavHeader, MavlinkVersion, MessageData};
 use mmuav_core::controller::{Controller, Variant};
+use mmuav_core::estimation::{Estimate, EstimatorConfig, SensorFrame};
 use mmuav_core::fault::rotor_monitor::RotorDetection;
 use mmuav_core::signals::{Command, Measurement, Reference};
 use rand::{Rng, SeedableRng};
@@ -120,6 +121,11 @@ pub struct PilStats {
     /// Status bits of each computed step.
     #[serde(skip)]
     pub statuses: Vec<u16>,
+    /// Instructions of `Estimator::step` per computed step (real sensors only).
+    #[serde(skip)]
+    pub estimator_instructions: Vec<u32>,
+    /// Whether the firmware ran the estimator (`[sensors] model = "real"`).
+    pub estimator: bool,
     /// Steps answered with the held command.
     pub held_steps: Vec<u64>,
     /// Corrupt frames the firmware counted.
@@ -175,6 +181,8 @@ struct Link {
     opts: PilOptions,
     rng: ChaCha8Rng,
     pending_reset: bool,
+    /// The next step's index (every call of `step` or `step_sensors`).
+    next_step: u64,
     /// The host controller's rotor effectiveness last passed on (a change is a `tell`).
     told: [f32; 6],
     detection: Option<RotorDetection>,
@@ -365,6 +373,66 @@ impl Link {
             flags: reset | if tell { wire::IN_EFFECTIVENESS } else { 0 },
         };
         let clean = self.frame(&wire::step_in(&s));
+        let (cmd, _) = self.exchange(k, clean, e, m, r)?;
+        Ok(cmd)
+    }
+
+    /// One step with real sensors: `HIL_SENSOR` (the IMU) and `PIL_SENS` (fix, encoders,
+    /// reference) out; the estimate and, armed, the command back.
+    #[allow(clippy::too_many_arguments)]
+    fn step_sensors(
+        &mut self,
+        host: &Controller,
+        k: u64,
+        dt: f32,
+        frame: &SensorFrame,
+        r: &Reference,
+        armed: bool,
+    ) -> Result<(Estimate, Option<Command>), PilError> {
+        let e = host.allocator().effectiveness();
+        let tell = e.map(f32::to_bits) != self.told.map(f32::to_bits);
+        let mut flags = if tell { wire::IN_EFFECTIVENESS } else { 0 };
+        if self.pending_reset {
+            flags |= wire::IN_RESET;
+        }
+        if armed {
+            flags |= wire::IN_ARMED;
+        }
+        let s = wire::SensIn {
+            step: k,
+            dt,
+            reference: *r,
+            effectiveness: e,
+            flags,
+            fix: frame.fix,
+            encoders: frame.encoders,
+        };
+        let mut bytes = self.frame(&wire::hil_sensor(k, frame.imu.as_ref()));
+        bytes.extend(self.frame(&wire::sens_in(&s)));
+        let m = Measurement::default();
+        let (cmd, rep) = self.exchange(k, bytes, e, &m, r)?;
+        let Some((est, n)) = rep.estimate else {
+            return Err(PilError::Protocol(format!(
+                "the reply to step {k} carries no estimate (a firmware without the estimator?)"
+            )));
+        };
+        if rep.flags & wire::OUT_HELD == 0 {
+            self.stats.estimator_instructions.push(n);
+        }
+        Ok((est, armed.then_some(cmd)))
+    }
+
+    /// Sends the bytes of step `k` (corrupted as [`PilOptions::corrupt`] says) and waits for
+    /// its reply, resending on a timeout; `e` is the effectiveness the frames told, `m` and `r`
+    /// what the controller read (for `pil.json`'s maximum).
+    fn exchange(
+        &mut self,
+        k: u64,
+        clean: Vec<u8>,
+        e: [f32; 6],
+        m: &Measurement,
+        r: &Reference,
+    ) -> Result<(Command, wire::StepReport), PilError> {
         let mut out = clean.clone();
         if let Some(c) = self.opts.corrupt {
             if k >= c.from_step && self.rng.random_bool(c.probability.clamp(0.0, 1.0)) {
@@ -407,9 +475,12 @@ impl Link {
                     if !held {
                         self.told = e;
                     }
+                    // With the estimator the controller read the estimate; disarmed steps
+                    // (no controller instructions) are not counted.
+                    let m = rep.estimate.map_or(*m, |(est, _)| est.measurement);
                     if held {
                         self.stats.held_steps.push(k);
-                    } else {
+                    } else if rep.estimate.is_none() || rep.instructions > 0 {
                         if self
                             .max_input
                             .is_none_or(|mi| rep.instructions > mi.instructions)
@@ -417,7 +488,7 @@ impl Link {
                             self.max_input = Some(MaxInput {
                                 step: k,
                                 instructions: rep.instructions,
-                                measurement: *m,
+                                measurement: m,
                                 reference: *r,
                             });
                         }
@@ -425,7 +496,7 @@ impl Link {
                         self.stats.instruction_steps.push(k);
                         self.stats.statuses.push(cmd.status.0);
                     }
-                    return Ok(cmd);
+                    return Ok((cmd, rep));
                 }
                 Some(Reply::Array(_)) => self.stats.stale_replies += 1,
                 None => {
@@ -449,6 +520,26 @@ impl Link {
 impl PilComputer {
     /// Starts QEMU with the firmware and sets it up as `host`'s variant and configuration.
     pub fn start(host: &Controller, opts: &PilOptions) -> Result<PilComputer, PilError> {
+        Self::start_with(host, None, opts)
+    }
+
+    /// Starts the firmware for `sim`: its controller, and with `[sensors] model = "real"` its
+    /// estimator (the configuration and the state it was aligned on), so the firmware runs
+    /// sensors -> estimator -> controller.
+    pub fn start_for(
+        sim: &crate::sim::Simulation,
+        opts: &PilOptions,
+    ) -> Result<PilComputer, PilError> {
+        let est = sim.estimator_setup().map(|(e, m)| (*e.config(), m));
+        Self::start_with(sim.controller(), est, opts)
+    }
+
+    /// [`PilComputer::start`], with an estimator of configuration and initial state `est`.
+    pub fn start_with(
+        host: &Controller,
+        est: Option<(EstimatorConfig, Measurement)>,
+        opts: &PilOptions,
+    ) -> Result<PilComputer, PilError> {
         if !opts.elf.is_file() {
             return Err(PilError::NoElf(opts.elf.clone()));
         }
@@ -510,6 +601,7 @@ impl PilComputer {
             opts: opts.clone(),
             rng: ChaCha8Rng::seed_from_u64(opts.corrupt.map_or(0, |c| c.seed)),
             pending_reset: false,
+            next_step: 0,
             told: host.allocator().effectiveness(),
             detection: None,
             stats: PilStats::default(),
@@ -548,6 +640,9 @@ impl PilComputer {
                 param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
             })?;
         }
+        if let Some((cfg, m0)) = &est {
+            link.send(&wire::est_init(cfg, m0))?;
+        }
         let variant = Variant::ALL
             .iter()
             .position(|v| *v == host.variant())
@@ -574,6 +669,7 @@ impl PilComputer {
                 wire::READY_BAD_CONFIG => "the controller could not be built",
                 wire::READY_PARAM_COUNT => "parameter count mismatch (PARAM_SET frames lost?)",
                 wire::READY_TOO_MANY => "more parameters than the firmware holds",
+                wire::READY_BAD_ESTIMATOR => "the estimator's configuration was rejected",
                 _ => "unknown error",
             };
             return Err(PilError::Protocol(format!(
@@ -587,6 +683,19 @@ impl PilComputer {
             )));
         }
         link.stats.calibration = [5, 6, 7].map(|i| wire::as_int(d[i]).unwrap_or(0));
+        let fw_est = wire::as_int(d[8]) == Some(1);
+        if fw_est != est.is_some() {
+            return Err(PilError::Protocol(format!(
+                "the firmware {} an estimator, the simulation {} (an older firmware ELF?)",
+                if fw_est { "runs" } else { "runs no" },
+                if est.is_some() {
+                    "needs one"
+                } else {
+                    "does not"
+                }
+            )));
+        }
+        link.stats.estimator = fw_est;
         log::info!(
             "PIL: {} on {} ({} parameters sent, hash {hash:#010x})",
             host.variant().name(),
@@ -651,8 +760,39 @@ impl FlightComputer for PilComputer {
         if let Some(e) = &l.error {
             return Err(e.to_string());
         }
-        let k = l.stats.instruction_steps.len() as u64 + l.stats.held_steps.len() as u64;
+        let k = l.next_step;
+        l.next_step += 1;
         match l.step(host, k, dt, m, r) {
+            Ok(c) => Ok(c),
+            Err(e) => {
+                l.error = Some(e.clone());
+                Err(e.to_string())
+            }
+        }
+    }
+
+    fn runs_estimator(&self) -> bool {
+        self.0.lock().is_ok_and(|l| l.stats.estimator)
+    }
+
+    fn step_sensors(
+        &mut self,
+        host: &Controller,
+        dt: f32,
+        frame: &SensorFrame,
+        r: &Reference,
+        armed: bool,
+    ) -> Result<(Estimate, Option<Command>), String> {
+        let mut l = self
+            .0
+            .lock()
+            .map_err(|_| "PIL link lock poisoned".to_string())?;
+        if let Some(e) = &l.error {
+            return Err(e.to_string());
+        }
+        let k = l.next_step;
+        l.next_step += 1;
+        match l.step_sensors(host, k, dt, frame, r, armed) {
             Ok(c) => Ok(c),
             Err(e) => {
                 l.error = Some(e.clone());
@@ -700,6 +840,8 @@ pub struct PilReport {
     pub real_time_factor: f64,
     /// Instructions per computed step: min, median, mean, max.
     pub instructions: InstructionStats,
+    /// Instructions per `Estimator::step` on the firmware (real sensors only).
+    pub estimator_instructions: Option<InstructionStats>,
     /// The step with the most instructions.
     pub max_step: MaxStep,
     /// The ten steps with the most instructions, `[step, instructions]`, most first.
@@ -790,7 +932,7 @@ pub fn run_controller_pil(
 ) -> Result<PilRun, crate::runner::RunError> {
     let start = Instant::now();
     let mut sim = crate::sim::Simulation::new(scenario, variant)?;
-    let fc = PilComputer::start(sim.controller(), pil)?;
+    let fc = PilComputer::start_for(&sim, pil)?;
     sim.set_flight_computer(Box::new(fc.clone()));
     let summary = crate::runner::run_simulation(&mut sim, variant.name(), dir, opts)?;
     if let Some(e) = fc.error() {
@@ -844,6 +986,23 @@ pub fn run_controller_pil(
     Ok(PilRun { summary, report })
 }
 
+/// min / median / mean / max of `v`.
+fn instruction_stats(v: &[u32]) -> InstructionStats {
+    let mut sorted = v.to_vec();
+    sorted.sort_unstable();
+    InstructionStats {
+        min: sorted.first().copied().unwrap_or(0),
+        median: sorted.get(sorted.len() / 2).copied().unwrap_or(0),
+        mean: if v.is_empty() {
+            0.0
+        } else {
+            v.iter().map(|&x| x as f64).sum::<f64>() / v.len() as f64
+        },
+        max: sorted.last().copied().unwrap_or(0),
+        count: v.len() as u64,
+    }
+}
+
 fn report(
     scenario: &crate::scenario::Scenario,
     variant: Variant,
@@ -854,20 +1013,10 @@ fn report(
     wall: f64,
 ) -> PilReport {
     let v = &stats.instructions;
-    let mut sorted = v.clone();
-    sorted.sort_unstable();
-    let count = v.len() as u64;
-    let instructions = InstructionStats {
-        min: sorted.first().copied().unwrap_or(0),
-        median: sorted.get(sorted.len() / 2).copied().unwrap_or(0),
-        mean: if v.is_empty() {
-            0.0
-        } else {
-            v.iter().map(|&x| x as f64).sum::<f64>() / v.len() as f64
-        },
-        max: sorted.last().copied().unwrap_or(0),
-        count,
-    };
+    let instructions = instruction_stats(v);
+    let estimator_instructions = stats
+        .estimator
+        .then(|| instruction_stats(&stats.estimator_instructions));
     let mut order: Vec<usize> = (0..v.len()).collect();
     // Most first; the earlier step first among equals.
     order.sort_by(|&a, &b| v[b].cmp(&v[a]).then(a.cmp(&b)));
@@ -924,6 +1073,7 @@ fn report(
         wall_s: wall,
         real_time_factor: simulated_s / wall.max(1e-9),
         instructions,
+        estimator_instructions,
         max_step,
         top_steps,
         link: stats,

@@ -33,7 +33,7 @@ use crate::plant::{self, ModelSwitches, PlantInput, PlantParams, PlantState};
 use crate::scenario::{AxisGenerator, AxisValue, NoiseSpec, Scenario};
 use crate::sensors::{true_acceleration, SensorModel, Sensors};
 use mmuav_core::controller::{Controller, Variant};
-use mmuav_core::estimation::Estimator;
+use mmuav_core::estimation::{Estimate, Estimator, SensorFrame};
 use mmuav_core::fault::rotor_monitor::RotorDetection;
 use mmuav_core::params::ControllerConfig;
 use mmuav_core::signals::{Command, Measurement, Reference, Status};
@@ -181,6 +181,8 @@ struct EstimationLoop {
     estimator: Estimator,
     /// True translational acceleration at the current time (end of the last step), m/s^2.
     accel: [f64; 3],
+    /// The state the estimator was aligned on.
+    aligned_on: Measurement,
 }
 
 /// Something that happened during a run (for `events.csv`).
@@ -222,6 +224,24 @@ pub trait FlightComputer: std::fmt::Debug + Send {
     /// The rotor monitor's last decision (for the `rotor_detected` event), as
     /// `Controller::rotor_monitor().last_detection()`.
     fn last_detection(&self) -> Option<RotorDetection>;
+    /// Whether this computer runs the estimator itself (with `[sensors] model = "real"`: then
+    /// [`FlightComputer::step_sensors`] is called every step instead of `step`, and the
+    /// simulation's own estimator is not stepped).
+    fn runs_estimator(&self) -> bool {
+        false
+    }
+    /// One step with real sensors: the estimate from this step's samples and, when `armed`, the
+    /// command `Controller::step(dt, estimate, r)` returns (`None` disarmed). Errors as `step`.
+    fn step_sensors(
+        &mut self,
+        _host: &Controller,
+        _dt: f32,
+        _frame: &SensorFrame,
+        _r: &Reference,
+        _armed: bool,
+    ) -> Result<(Estimate, Option<Command>), String> {
+        Err("this flight computer runs no estimator".into())
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -449,7 +469,8 @@ impl Simulation {
             // initial uncertainty), as a vehicle aligned on the ground before the run; the
             // scenarios start in the air, at rest, so the IMU's first sample is taken at hover
             // thrust.
-            estimator.initialise(&sim.true_measurement());
+            let aligned_on = sim.true_measurement();
+            estimator.initialise(&aligned_on);
             let hover = PlantInput {
                 u: [0.0, 0.0, 0.0, plant::hover_thrust(&sim.params)],
                 tau: [0.0; 2],
@@ -465,6 +486,7 @@ impl Simulation {
                 sensors: Sensors::new(spec, hz),
                 estimator,
                 accel,
+                aligned_on,
             }));
         }
         sim.last.state = state;
@@ -928,6 +950,32 @@ impl Simulation {
         (k, b)
     }
 
+    /// Stops the run after the external flight computer failed at `t` (an event and
+    /// [`Simulation::diverged`]); the last record.
+    fn flight_computer_failed(&mut self, t: f64, e: String) -> &StepRecord {
+        let why = format!("flight computer failed: {e}");
+        log::error!("run stopped at t = {t:.3} s: {why}");
+        self.events.push(Event {
+            t,
+            kind: "flight_computer_error".into(),
+            target: String::new(),
+            magnitude: 0.0,
+            description: why.clone(),
+        });
+        self.diverged = Some(why);
+        &self.last
+    }
+
+    /// With `[sensors] model = "real"`: the estimator the simulation built, aligned on the
+    /// initial state and not yet stepped until the first [`Simulation::step`] (an external
+    /// flight computer that runs its own starts from its configuration), and the state it was
+    /// aligned on.
+    pub fn estimator_setup(&self) -> Option<(&Estimator, Measurement)> {
+        self.estimation
+            .as_ref()
+            .map(|e| (&e.estimator, e.aligned_on))
+    }
+
     /// One control period. After divergence it does nothing and returns the last record.
     pub fn step(&mut self) -> &StepRecord {
         if self.diverged.is_some() {
@@ -936,6 +984,9 @@ impl Simulation {
         let t = self.time();
         self.fire_events(t);
         let reference = self.reference_at(t);
+        // With real sensors and a flight computer that runs the estimator, the samples go to it
+        // and its estimate (and, armed, its command) come back.
+        let mut fc_command: Option<Command> = None;
         let (meas, estimate, estimator_status) = match self.estimation.as_mut() {
             None => {
                 let mut rng = self.rng.clone();
@@ -945,7 +996,25 @@ impl Simulation {
             }
             Some(e) => {
                 let frame = e.sensors.sample(t, &self.state, &e.accel, self.params.g);
-                let out = e.estimator.step(self.dt as f32, &frame);
+                let out = match self.external.as_mut() {
+                    Some(fc) if fc.runs_estimator() => {
+                        let r = reference.to_core();
+                        match fc.step_sensors(
+                            &self.controller,
+                            self.dt as f32,
+                            &frame,
+                            &r,
+                            self.armed,
+                        ) {
+                            Ok((est, cmd)) => {
+                                fc_command = cmd;
+                                est
+                            }
+                            Err(e) => return self.flight_computer_failed(t, e),
+                        }
+                    }
+                    _ => e.estimator.step(self.dt as f32, &frame),
+                };
                 (out.measurement, Some(out.measurement), out.status.0)
             }
         };
@@ -953,25 +1022,14 @@ impl Simulation {
         let command = if self.armed {
             let r = reference.to_core();
             let cmd = match self.external.as_mut() {
+                Some(_) if fc_command.is_some() => fc_command.unwrap_or_default(),
                 None => match &mut self.loop_break {
                     None => self.controller.step(self.dt as f32, &meas, &r),
                     Some(b) => b.step(&mut self.controller, self.dt as f32, &meas, &r),
                 },
                 Some(fc) => match fc.step(&self.controller, self.dt as f32, &meas, &r) {
                     Ok(c) => c,
-                    Err(e) => {
-                        let why = format!("flight computer failed: {e}");
-                        log::error!("run stopped at t = {t:.3} s: {why}");
-                        self.events.push(Event {
-                            t,
-                            kind: "flight_computer_error".into(),
-                            target: String::new(),
-                            magnitude: 0.0,
-                            description: why.clone(),
-                        });
-                        self.diverged = Some(why);
-                        return &self.last;
-                    }
+                    Err(e) => return self.flight_computer_failed(t, e),
                 },
             };
             self.note_status_changes(t, &cmd);

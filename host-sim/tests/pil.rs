@@ -159,3 +159,42 @@ fn rotor_out_found_by_the_firmware_monitor_equals_the_host_run() {
     );
     fc.finish().unwrap();
 }
+
+#[test]
+#[ignore = "needs qemu-system-arm and the PIL firmware (cd benches/mcu && cargo build --release --bins); scripts/test-all.sh runs it"]
+fn pil_with_real_sensors_runs_the_estimator_on_the_firmware_and_equals_the_host_run() {
+    // scenario2-mocap.toml (IMU, motion capture, encoders, the core estimator) on ideal
+    // actuators, where csmc-dob flies (docs/results.md), 2 s: the host sends the samples
+    // (HIL_SENSOR + PIL_SENS), the firmware runs Estimator::step -> Controller::step.
+    let mut sc = Scenario::load(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../scenarios/scenario2-mocap.toml"
+    ))
+    .unwrap();
+    sc.duration_s = 2.0;
+    sc.actuators = mmuav_sim::actuators::ActuatorSpec::ideal();
+    let v = Variant::CsmcDob;
+    let mut host = Simulation::new(&sc, v).unwrap();
+    let mut pil = Simulation::new(&sc, v).unwrap();
+    let fc = PilComputer::start_for(&pil, &PilOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+    pil.set_flight_computer(Box::new(fc.clone()));
+    let mut fixes = 0;
+    while !host.finished() {
+        let h = *host.step();
+        let p = *pil.step();
+        assert_eq!(host.diverged(), None, "csmc-dob no longer flies this file");
+        assert_eq!(pil.diverged(), None);
+        assert!(h.estimate.is_some());
+        // The whole record: truth, the estimate and its status, the command, the actuators.
+        assert_eq!(h, p, "step {}", h.step);
+        fixes += u32::from(h.estimator_status == 0);
+    }
+    assert_eq!(host.events(), pil.events());
+    assert!(fixes > 0, "the estimate never converged");
+    let stats = fc.finish().unwrap();
+    assert!(stats.estimator);
+    assert_eq!(stats.estimator_instructions.len(), 2000);
+    assert_eq!(stats.instructions.len(), 2000);
+    assert_eq!((stats.frame_errors, stats.resends), (0, 0));
+    assert!(stats.estimator_instructions.iter().all(|&n| n > 500));
+}

@@ -33,7 +33,11 @@
 //! `thumbv7em-none-eabihf`.) `HIL_ACTUATOR_CONTROLS` carries the
 //! command as PX4's does (with the lockstep flag), in physical units.
 use mavlink::dialects::common::{
-    HilActuatorControlsFlags, MavModeFlag, HIL_ACTUATOR_CONTROLS_DATA, V2_EXTENSION_DATA,
+    HilActuatorControlsFlags, HilSensorUpdatedFlags, MavModeFlag, HIL_ACTUATOR_CONTROLS_DATA,
+    HIL_SENSOR_DATA, V2_EXTENSION_DATA,
+};
+use mmuav_core::estimation::{
+    EncoderSample, Estimate, EstimatorConfig, EstimatorStatus, ImuSample, PositionFix,
 };
 use mmuav_core::fault::rotor_monitor::RotorDetection;
 use mmuav_core::params::{ControllerConfig, PARAMS};
@@ -297,6 +301,9 @@ pub struct StepReport {
     pub last_good: Option<u32>,
     /// The rotor monitor's last decision.
     pub detection: Option<RotorDetection>,
+    /// With real sensors: the estimate the controller read and the estimator's instructions
+    /// ([`OUT_ESTIMATE`]).
+    pub estimate: Option<(Estimate, u32)>,
 }
 
 /// `HIL_ACTUATOR_CONTROLS` and `PIL_OUT` of a command.
@@ -318,7 +325,7 @@ pub fn step_out(
         mode: MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED | MavModeFlag::MAV_MODE_FLAG_HIL_ENABLED,
     };
     let d = &c.diag;
-    let mut w = [0.0f32; 35];
+    let mut w = [0.0f32; 53];
     w[0..8].copy_from_slice(&d.sliding);
     w[8..16].copy_from_slice(&d.disturbance_estimate);
     w[16..22].copy_from_slice(&d.g_hat);
@@ -336,6 +343,12 @@ pub fn step_out(
             w[34] = det.onset_s;
         }
         None => w[31] = -1.0,
+    }
+    if let Some((e, n)) = &rep.estimate {
+        w[27] = int(rep.flags | OUT_ESTIMATE);
+        w[35..51].copy_from_slice(&measurement_words(&e.measurement));
+        w[51] = int(e.status.bits());
+        w[52] = int(*n);
     }
     (hil, frame(ID_OUT, step, &w))
 }
@@ -383,12 +396,266 @@ pub fn parse_step_out(
         }),
         _ => None,
     };
+    let flags = as_int(w[27])?;
+    let estimate = if flags & OUT_ESTIMATE != 0 {
+        let mut mw = [0.0f32; MEASUREMENT_WORDS];
+        mw.copy_from_slice(&w[35..51]);
+        Some((
+            Estimate {
+                measurement: measurement_from_words(&mw),
+                status: EstimatorStatus::from_bits_retain(as_int(w[51])?),
+            },
+            as_int(w[52])?,
+        ))
+    } else {
+        None
+    };
     let rep = StepReport {
-        flags: as_int(w[27])?,
+        flags: flags & !OUT_ESTIMATE,
+        estimate,
         instructions: as_int(w[28])?,
         frame_errors: as_int(w[29])?,
         last_good: as_int(w[30]),
         detection,
     };
     Some((c, rep))
+}
+
+// ---- The estimator on the firmware (`[sensors] model = "real"`) ----
+
+/// Kind of `PIL_EST_INIT` (host -> fw, before `PIL_INIT`): the estimator's configuration
+/// ([`ESTIMATOR_CONFIG_WORDS`] words, [`estimator_config_words`]) and the state it starts
+/// aligned on ([`MEASUREMENT_WORDS`] words). Without it the firmware runs no estimator and
+/// expects `PIL_IN` steps.
+pub const ID_EST_INIT: u8 = 8;
+/// Kind of `PIL_SENS` (host -> fw, a step with real sensors, after the step's `HIL_SENSOR`):
+/// `dt`, the reference, rotor effectiveness, flags ([`IN_RESET`], [`IN_EFFECTIVENESS`],
+/// [`IN_ARMED`], [`IN_FIX`], [`IN_YAW`], [`IN_ENCODERS`]), the position fix (x, y, z, yaw,
+/// age) and the encoders (q1, q2): [`sens_in`].
+pub const ID_SENS: u8 = 9;
+/// `PIL_SENS` flag: the vehicle is armed: step the controller on the estimate (disarmed, only
+/// the estimator runs and the reply's command is the controller's safe command).
+pub const IN_ARMED: u32 = 4;
+/// `PIL_SENS` flag: a position fix arrived this step.
+pub const IN_FIX: u32 = 8;
+/// `PIL_SENS` flag: the fix has a heading.
+pub const IN_YAW: u32 = 16;
+/// `PIL_SENS` flag: the encoders delivered a sample.
+pub const IN_ENCODERS: u32 = 32;
+/// `PIL_OUT` flag: the reply carries the estimate (words 35..51) and the estimator's
+/// instruction count (word 52).
+pub const OUT_ESTIMATE: u32 = 2;
+/// `PIL_READY` error code: the estimator's configuration was rejected.
+pub const READY_BAD_ESTIMATOR: u32 = 6;
+/// Words of [`estimator_config_words`].
+pub const ESTIMATOR_CONFIG_WORDS: usize = 25;
+
+/// Every field of `c`, in declaration order.
+pub fn estimator_config_words(c: &EstimatorConfig) -> [f32; ESTIMATOR_CONFIG_WORDS] {
+    [
+        c.gravity,
+        c.gyro_cutoff_hz,
+        c.joint_rate_cutoff_hz,
+        c.tilt_gain,
+        c.align_tilt_gain,
+        c.heading_gain,
+        c.gyro_bias_gain,
+        c.gyro_bias_max,
+        c.fix_position_std_m,
+        c.accel_noise_density,
+        c.accel_bias_random_walk,
+        c.gyro_noise_density,
+        c.gyro_bias_random_walk,
+        c.initial_tilt_std_rad,
+        c.initial_accel_bias_std,
+        c.initial_gyro_bias_std,
+        c.fix_gate_sigma,
+        c.heading_gate_rad,
+        c.fusion_delay_s,
+        c.fix_timeout_s,
+        c.position_range_m,
+        c.gyro_range,
+        c.accel_range,
+        c.joint_rate_max,
+        c.converged_position_std_m,
+    ]
+}
+
+/// Inverse of [`estimator_config_words`] (a struct literal: a new field fails to compile here).
+pub fn estimator_config_from_words(w: &[f32; ESTIMATOR_CONFIG_WORDS]) -> EstimatorConfig {
+    EstimatorConfig {
+        gravity: w[0],
+        gyro_cutoff_hz: w[1],
+        joint_rate_cutoff_hz: w[2],
+        tilt_gain: w[3],
+        align_tilt_gain: w[4],
+        heading_gain: w[5],
+        gyro_bias_gain: w[6],
+        gyro_bias_max: w[7],
+        fix_position_std_m: w[8],
+        accel_noise_density: w[9],
+        accel_bias_random_walk: w[10],
+        gyro_noise_density: w[11],
+        gyro_bias_random_walk: w[12],
+        initial_tilt_std_rad: w[13],
+        initial_accel_bias_std: w[14],
+        initial_gyro_bias_std: w[15],
+        fix_gate_sigma: w[16],
+        heading_gate_rad: w[17],
+        fusion_delay_s: w[18],
+        fix_timeout_s: w[19],
+        position_range_m: w[20],
+        gyro_range: w[21],
+        accel_range: w[22],
+        joint_rate_max: w[23],
+        converged_position_std_m: w[24],
+    }
+}
+
+/// `PIL_EST_INIT` of the estimator `cfg` aligned on `m`.
+pub fn est_init(cfg: &EstimatorConfig, m: &Measurement) -> V2_EXTENSION_DATA {
+    let mut w = [0.0f32; ESTIMATOR_CONFIG_WORDS + MEASUREMENT_WORDS];
+    w[..ESTIMATOR_CONFIG_WORDS].copy_from_slice(&estimator_config_words(cfg));
+    w[ESTIMATOR_CONFIG_WORDS..].copy_from_slice(&measurement_words(m));
+    frame(ID_EST_INIT, 0, &w)
+}
+
+/// Inverse of [`est_init`].
+pub fn parse_est_init(m: &Frame) -> Option<(EstimatorConfig, Measurement)> {
+    if m.kind != ID_EST_INIT {
+        return None;
+    }
+    let mut c = [0.0f32; ESTIMATOR_CONFIG_WORDS];
+    c.copy_from_slice(m.data.get(..ESTIMATOR_CONFIG_WORDS)?);
+    let mut mw = [0.0f32; MEASUREMENT_WORDS];
+    mw.copy_from_slice(
+        m.data
+            .get(ESTIMATOR_CONFIG_WORDS..ESTIMATOR_CONFIG_WORDS + MEASUREMENT_WORDS)?,
+    );
+    Some((estimator_config_from_words(&c), measurement_from_words(&mw)))
+}
+
+/// `HIL_SENSOR` of one IMU sample (PX4 HITL's message): `time_usec` = step, accelerometer and
+/// gyro in PX4's body frame FRD (forward, right, down), our FLU body frame with y and z negated
+/// (exact in `f32`); `fields_updated` the six IMU bits, none (all zero) when the IMU delivered
+/// nothing. Magnetometer, pressures and temperature are not simulated (0).
+#[allow(clippy::needless_update)]
+pub fn hil_sensor(step: u64, imu: Option<&ImuSample>) -> HIL_SENSOR_DATA {
+    let (a, g, f) = match imu {
+        Some(s) => (s.accel, s.gyro, IMU_FIELDS),
+        None => ([0.0; 3], [0.0; 3], 0),
+    };
+    HIL_SENSOR_DATA {
+        time_usec: step,
+        xacc: a[0],
+        yacc: -a[1],
+        zacc: -a[2],
+        xgyro: g[0],
+        ygyro: -g[1],
+        zgyro: -g[2],
+        xmag: 0.0,
+        ymag: 0.0,
+        zmag: 0.0,
+        abs_pressure: 0.0,
+        diff_pressure: 0.0,
+        pressure_alt: 0.0,
+        temperature: 0.0,
+        fields_updated: HilSensorUpdatedFlags::from_bits_truncate(f),
+        // The host builds `mavlink` with MAVLink 2 extension fields (`id`, the IMU instance:
+        // 0), the firmware without.
+        ..HIL_SENSOR_DATA::default()
+    }
+}
+
+/// `fields_updated` of an IMU sample: x/y/z accelerometer and gyro.
+const IMU_FIELDS: u32 = 0b11_1111;
+
+/// Inverse of [`hil_sensor`]: the step and the sample (`None`: not all six IMU fields).
+pub fn parse_hil_sensor(h: &HIL_SENSOR_DATA) -> (u64, Option<ImuSample>) {
+    let s = (h.fields_updated.bits() & IMU_FIELDS == IMU_FIELDS).then_some(ImuSample {
+        accel: [h.xacc, -h.yacc, -h.zacc],
+        gyro: [h.xgyro, -h.ygyro, -h.zgyro],
+    });
+    (h.time_usec, s)
+}
+
+/// What the firmware gets each step with real sensors besides the IMU.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SensIn {
+    /// Step index.
+    pub step: u64,
+    /// Control period, s.
+    pub dt: f32,
+    /// The reference.
+    pub reference: Reference,
+    /// Rotor effectiveness (applied with [`IN_EFFECTIVENESS`]).
+    pub effectiveness: [f32; 6],
+    /// [`IN_RESET`], [`IN_EFFECTIVENESS`], [`IN_ARMED`] (the sensor flags are set by
+    /// [`sens_in`] from `fix` and `encoders`).
+    pub flags: u32,
+    /// The position fix of this step.
+    pub fix: Option<PositionFix>,
+    /// The encoders' reading of this step.
+    pub encoders: Option<EncoderSample>,
+}
+
+/// Words of `PIL_SENS`.
+pub const SENS_WORDS: usize = 1 + REFERENCE_WORDS + 6 + 1 + 5 + 2;
+
+/// `PIL_SENS` of one step.
+pub fn sens_in(s: &SensIn) -> V2_EXTENSION_DATA {
+    let mut w = [0.0f32; SENS_WORDS];
+    w[0] = s.dt;
+    w[1..1 + REFERENCE_WORDS].copy_from_slice(&reference_words(&s.reference));
+    let e0 = 1 + REFERENCE_WORDS;
+    w[e0..e0 + 6].copy_from_slice(&s.effectiveness);
+    let mut flags = s.flags & (IN_RESET | IN_EFFECTIVENESS | IN_ARMED);
+    let f0 = e0 + 7;
+    if let Some(f) = s.fix {
+        flags |= IN_FIX;
+        w[f0..f0 + 3].copy_from_slice(&f.position);
+        if let Some(y) = f.yaw {
+            flags |= IN_YAW;
+            w[f0 + 3] = y;
+        }
+        w[f0 + 4] = f.age_s;
+    }
+    if let Some(e) = s.encoders {
+        flags |= IN_ENCODERS;
+        w[f0 + 5..f0 + 7].copy_from_slice(&e.joint);
+    }
+    w[e0 + 6] = int(flags);
+    frame(ID_SENS, s.step, &w)
+}
+
+/// Inverse of [`sens_in`] (`None`: not a `PIL_SENS`).
+pub fn parse_sens_in(m: &Frame) -> Option<SensIn> {
+    if m.kind != ID_SENS {
+        return None;
+    }
+    let w = m.data.get(..SENS_WORDS)?;
+    let mut rw = [0.0; REFERENCE_WORDS];
+    rw.copy_from_slice(w.get(1..1 + REFERENCE_WORDS)?);
+    let e0 = 1 + REFERENCE_WORDS;
+    let mut e = [0.0; 6];
+    e.copy_from_slice(w.get(e0..e0 + 6)?);
+    let flags = as_int(*w.get(e0 + 6)?)?;
+    let f0 = e0 + 7;
+    let fix = (flags & IN_FIX != 0).then(|| PositionFix {
+        position: [w[f0], w[f0 + 1], w[f0 + 2]],
+        yaw: (flags & IN_YAW != 0).then_some(w[f0 + 3]),
+        age_s: w[f0 + 4],
+    });
+    let encoders = (flags & IN_ENCODERS != 0).then(|| EncoderSample {
+        joint: [w[f0 + 5], w[f0 + 6]],
+    });
+    Some(SensIn {
+        step: m.step,
+        dt: w[0],
+        reference: reference_from_words(&rw),
+        effectiveness: e,
+        flags,
+        fix,
+        encoders,
+    })
 }

@@ -33,9 +33,11 @@ mod pil_wire;
 use core::ptr::{read_volatile, write_volatile};
 
 use cortex_m_rt::entry;
-use mavlink::dialects::common::{PARAM_SET_DATA, V2_EXTENSION_DATA};
+use mavlink::dialects::common::{HIL_SENSOR_DATA, PARAM_SET_DATA, V2_EXTENSION_DATA};
 use mavlink::{MAVLinkV2MessageRaw, MavlinkVersion, MessageData};
 use mmuav_core::controller::{Controller, Variant};
+use mmuav_core::estimation::{Estimator, EstimatorConfig, ImuSample, SensorFrame};
+use mmuav_core::signals::Measurement;
 use mmuav_core::signals::{Command, Status};
 
 use measure::Timer;
@@ -142,6 +144,8 @@ enum Frame {
     Array(wire::Frame),
     /// A `PARAM_SET`.
     Param(PARAM_SET_DATA),
+    /// A `HIL_SENSOR` (the IMU sample of a step with real sensors).
+    Sensor(HIL_SENSOR_DATA),
     /// Bad checksum, unknown message or malformed header.
     Corrupt,
 }
@@ -186,6 +190,12 @@ impl Link {
                 {
                     Some(m) => Frame::Array(m),
                     None => Frame::Corrupt,
+                }
+            }
+            HIL_SENSOR_DATA::ID if valid(HIL_SENSOR_DATA::EXTRA_CRC) => {
+                match HIL_SENSOR_DATA::deser(MavlinkVersion::V2, payload) {
+                    Ok(m) => Frame::Sensor(m),
+                    Err(_) => Frame::Corrupt,
                 }
             }
             PARAM_SET_DATA::ID if valid(PARAM_SET_DATA::EXTRA_CRC) => {
@@ -246,6 +256,12 @@ struct State {
     ctrl: Option<Controller>,
     /// The last good command, its step and report (answered again for a repeated step).
     last: Option<(u64, Command, wire::StepReport)>,
+    /// `PIL_EST_INIT`'s configuration and initial state, until `PIL_INIT` builds the estimator.
+    est_init: Option<(EstimatorConfig, Measurement)>,
+    /// The estimator (real sensors), built by `PIL_INIT` after a `PIL_EST_INIT`.
+    est: Option<Estimator>,
+    /// The last `HIL_SENSOR`: its step and sample.
+    imu: Option<(u64, Option<ImuSample>)>,
 }
 
 /// Parameters received before `PIL_INIT`.
@@ -351,10 +367,20 @@ fn run(timer: &Timer, cal: &measure::Calibration, painted: usize) -> ! {
         },
         ctrl: None,
         last: None,
+        est_init: None,
+        est: None,
+        imu: None,
     }) else {
         out::exit(false)
     };
-    let State { params, ctrl, last } = state;
+    let State {
+        params,
+        ctrl,
+        last,
+        est_init,
+        est,
+        imu,
+    } = state;
     let mut painted = painted;
     let mut init_high_water: Option<usize> = None;
     let mut link = Link::default();
@@ -374,8 +400,26 @@ fn run(timer: &Timer, cal: &measure::Calibration, painted: usize) -> ! {
                     _ => params.overflow = true,
                 }
             }
+            Frame::Sensor(h) => *imu = Some(wire::parse_hil_sensor(&h)),
+            Frame::Array(m) if m.kind == wire::ID_EST_INIT => *est_init = wire::parse_est_init(&m),
             Frame::Array(m) if m.kind == wire::ID_INIT => {
-                let code = init(&m, params, ctrl);
+                let mut code = init(&m, params, ctrl);
+                *est = None;
+                if let Some((cfg, m0)) = est_init.take() {
+                    match Estimator::new(&cfg) {
+                        Ok(mut e) => {
+                            e.initialise(&m0);
+                            *est = Some(e);
+                        }
+                        Err(_) => {
+                            *ctrl = None;
+                            if code == wire::READY_OK {
+                                code = wire::READY_BAD_ESTIMATOR;
+                            }
+                        }
+                    }
+                }
+                *imu = None;
                 // The set-up's peak (parameters, `Controller::new`), then paint again for the
                 // flight's.
                 init_high_water = paint::high_water(painted);
@@ -400,6 +444,7 @@ fn run(timer: &Timer, cal: &measure::Calibration, painted: usize) -> ! {
                     wire::int(cal.ticks_for_block),
                     wire::int(cal.instructions_per_tick),
                     wire::int(cal.overhead_ticks),
+                    wire::int(u32::from(est.is_some())),
                 ];
                 params.len = 0;
                 params.overflow = false;
@@ -419,6 +464,32 @@ fn run(timer: &Timer, cal: &measure::Calibration, painted: usize) -> ! {
                     }
                 }
                 let (cmd, rep) = step(timer, c, &s, link.frame_errors);
+                steps += 1;
+                link.send_step(s.step, &cmd, &rep);
+                *last = Some((s.step, cmd, rep));
+            }
+            Frame::Array(m) if m.kind == wire::ID_SENS => {
+                let (Some(c), Some(e), Some(s)) =
+                    (ctrl.as_mut(), est.as_mut(), wire::parse_sens_in(&m))
+                else {
+                    hold(&mut link, ctrl.as_ref(), last);
+                    continue;
+                };
+                if let Some((k, cmd, rep)) = last.as_ref() {
+                    if *k == s.step {
+                        link.duplicates += 1;
+                        let (k, cmd, rep) = (*k, *cmd, *rep);
+                        link.send_step(k, &cmd, &rep);
+                        continue;
+                    }
+                }
+                // The IMU sample of this step, if its HIL_SENSOR came (else the estimator
+                // propagates on its last good sample and says IMU_MISSING).
+                let sample = match *imu {
+                    Some((k, x)) if k == s.step => x,
+                    _ => None,
+                };
+                let (cmd, rep) = step_sens(timer, c, e, &s, sample, link.frame_errors);
                 steps += 1;
                 link.send_step(s.step, &cmd, &rep);
                 *last = Some((s.step, cmd, rep));
@@ -480,6 +551,47 @@ fn step(
         frame_errors,
         last_good: Some(s.step as u32),
         detection: c.rotor_monitor().last_detection(),
+        estimate: None,
+    };
+    (cmd, rep)
+}
+
+/// One control step with real sensors: `Estimator::step` on the step's samples, then (armed)
+/// reset and told rotor effectiveness as the host asks and `Controller::step` on the estimate,
+/// each timed. Disarmed the command is the controller's safe command (the host flies zero).
+#[inline(never)]
+fn step_sens(
+    timer: &Timer,
+    c: &mut Controller,
+    est: &mut Estimator,
+    s: &wire::SensIn,
+    imu: Option<ImuSample>,
+    frame_errors: u32,
+) -> (Command, wire::StepReport) {
+    let frame = SensorFrame {
+        imu,
+        fix: s.fix,
+        encoders: s.encoders,
+    };
+    let (ne, e) = timer.time(|| est.step(s.dt, &frame));
+    if s.flags & wire::IN_RESET != 0 {
+        c.reset();
+    }
+    if s.flags & wire::IN_EFFECTIVENESS != 0 {
+        c.set_rotor_effectiveness(s.effectiveness);
+    }
+    let (n, cmd) = if s.flags & wire::IN_ARMED != 0 {
+        timer.time(|| c.step(s.dt, &e.measurement, &s.reference))
+    } else {
+        (0, c.safe_command(Status::INVALID_MEASUREMENT))
+    };
+    let rep = wire::StepReport {
+        flags: 0,
+        instructions: n,
+        frame_errors,
+        last_good: Some(s.step as u32),
+        detection: c.rotor_monitor().last_detection(),
+        estimate: Some((e, ne)),
     };
     (cmd, rep)
 }
@@ -492,10 +604,16 @@ fn hold(
     last: &Option<(u64, Command, wire::StepReport)>,
 ) {
     link.held += 1;
-    let (step, cmd, last_good, detection) = match last {
-        Some((k, c, r)) => (*k + 1, *c, Some(*k as u32), r.detection),
+    let (step, cmd, last_good, detection, estimate) = match last {
+        Some((k, c, r)) => (*k + 1, *c, Some(*k as u32), r.detection, r.estimate),
         None => match ctrl {
-            Some(c) => (0, c.safe_command(Status::INVALID_MEASUREMENT), None, None),
+            Some(c) => (
+                0,
+                c.safe_command(Status::INVALID_MEASUREMENT),
+                None,
+                None,
+                None,
+            ),
             None => return,
         },
     };
@@ -505,6 +623,7 @@ fn hold(
         frame_errors: link.frame_errors,
         last_good,
         detection,
+        estimate,
     };
     link.send_step(step, &cmd, &rep);
 }
