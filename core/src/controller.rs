@@ -39,6 +39,7 @@
 //! (its `ACTIVE = false`; the same code as without the tap).
 
 use crate::allocation::RotorAllocator;
+use crate::control::actuator_model::{ActuatorInput, ActuatorModel};
 use crate::control::adaptive::{AdaptiveModel, ChannelEstimate};
 use crate::control::design::{design, Design, LoopGains};
 use crate::control::multirate::Schedule;
@@ -82,6 +83,10 @@ pub struct Controller {
     ft: fault_tolerance::FaultTolerance,
     /// Which group of fuzzy systems is due (the multi-rate option; one group = all, always).
     schedule: Schedule,
+    /// The controller's copy of the stated actuators ([`crate::actuator_model`]): what the
+    /// observers, the adaptive laws and the rotor monitor take as the applied input. The
+    /// identity on the ideal vehicle.
+    act: ActuatorModel,
 }
 
 /// The control period the first loop design assumes (1 kHz); [`Controller::step`] redoes the
@@ -147,6 +152,7 @@ impl Controller {
             reached: [false; 8],
             ft: fault_tolerance::FaultTolerance::new(RotorMonitor::new(p, &cfg.fdi)),
             schedule: Self::schedule_of(cfg),
+            act: ActuatorModel::new(&cfg.bounds, DESIGN_DT0),
         })
     }
 
@@ -248,6 +254,7 @@ impl Controller {
         self.last_good = Measurement::default();
         self.prev_status = Status::OK;
         self.ft.reset();
+        self.act.reset();
     }
 
     /// Sets one parameter by name (see [`crate::params::PARAMS`]). A physical parameter
@@ -260,6 +267,7 @@ impl Controller {
         let (gains, design) = Self::loop_design(self.variant, &self.cfg, self.design.dt);
         self.gains = gains;
         self.design = design;
+        self.act.configure(&self.cfg.bounds, self.design.dt);
         if name.starts_with("PHY_") {
             let e = self.alloc.effectiveness();
             self.alloc = RotorAllocator::new(&self.cfg.physical);
@@ -379,6 +387,7 @@ impl Controller {
                 let (gains, design) = Self::loop_design(self.variant, &self.cfg, dt);
                 self.gains = gains;
                 self.design = design;
+                self.act.configure(&self.cfg.bounds, dt);
             }
             let cmd = self.regular_step(dt, m, r, status, tap);
             let fuzzy_ok =
@@ -394,6 +403,11 @@ impl Controller {
                 self.safe_command(status | Status::NUMERIC_FAULT | Status::ADAPTATION_FROZEN)
             }
         };
+        // whatever went out (the regular or the safe command) is what the actuators now act on
+        self.act.advance(&ActuatorInput {
+            forces: cmd.rotor_forces,
+            tau: cmd.tau,
+        });
         self.log_transitions(cmd.status);
         cmd
     }

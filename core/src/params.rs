@@ -290,12 +290,19 @@ pub struct SensorNoise {
 pub struct VehicleBounds {
     /// Sensor noise after the estimator.
     pub noise: SensorNoise,
-    /// First-order lag time constant of the rotors (slowest of spin-up and spin-down), s.
-    pub rotor_tau_s: f32,
+    /// First-order lag time constant of the rotors' thrust while it rises (spin-up), s.
+    pub rotor_tau_up_s: f32,
+    /// First-order lag time constant of the rotors' thrust while it falls (spin-down), s.
+    pub rotor_tau_down_s: f32,
     /// First-order lag time constant of the arm joint actuators, s.
     pub arm_tau_s: f32,
     /// Transport delay from measurement to actuator, s.
     pub delay_s: f32,
+    /// Group delay of the estimator's filter on the body rates (first order at `f_c`:
+    /// `1/(2 pi f_c)`), s.
+    pub rate_lag_s: f32,
+    /// Group delay of the estimator's filter on the joint rates, s.
+    pub joint_rate_lag_s: f32,
 }
 
 impl VehicleBounds {
@@ -538,9 +545,12 @@ param_table! {
     "VB_N_VEL", 0.0, 100.0, "stated velocity noise std, m/s (ours)", |c| c.bounds.noise.velocity;
     "VB_N_Q", 0.0, 3.2, "stated joint-angle noise std, rad (ours)", |c| c.bounds.noise.joint;
     "VB_N_QD", 0.0, 100.0, "stated joint-rate noise std, rad/s (ours)", |c| c.bounds.noise.joint_rate;
-    "VB_TAU_ROTOR", 0.0, 10.0, "stated rotor lag time constant, s (ours)", |c| c.bounds.rotor_tau_s;
+    "VB_TAU_UP", 0.0, 10.0, "stated rotor spin-up lag time constant, s (ours)", |c| c.bounds.rotor_tau_up_s;
+    "VB_TAU_DOWN", 0.0, 10.0, "stated rotor spin-down lag time constant, s (ours)", |c| c.bounds.rotor_tau_down_s;
     "VB_TAU_ARM", 0.0, 10.0, "stated arm actuator lag time constant, s (ours)", |c| c.bounds.arm_tau_s;
     "VB_DELAY", 0.0, 1.0, "stated transport delay, s (ours)", |c| c.bounds.delay_s;
+    "VB_LAG_RATE", 0.0, 1.0, "stated body-rate filter group delay, s (ours)", |c| c.bounds.rate_lag_s;
+    "VB_LAG_QD", 0.0, 1.0, "stated joint-rate filter group delay, s (ours)", |c| c.bounds.joint_rate_lag_s;
     "FDI_ON", 0.0, 1.0, "rotor monitor decides and reconfigures: 1 on, 0 off (ours)", |c| c.fdi.enable;
     "FDI_KAPPA", 1.0, 1e3, "rotor monitor residual observer gain, 1/s (ours)", |c| c.fdi.kappa;
     "FDI_COS_MIN", 0.5, 1.0, "rotor monitor least cosine to a rotor column (ours)", |c| c.fdi.cos_min;

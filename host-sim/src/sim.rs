@@ -331,6 +331,28 @@ fn noise_to_core(n: &NoiseSpec, cfg: &mut ControllerConfig) {
     b.joint_rate = n.joint_rate as f32;
 }
 
+/// The scenario's actuators are what the designer states about them
+/// (`mmuav_core::actuator_model`, `VB_TAU_UP`, `VB_TAU_DOWN`, `VB_TAU_ARM`, `VB_DELAY`): the
+/// controller's observers and adaptive laws take the modelled applied input, and the loop design
+/// sizes the loops from the lags. Ideal actuators state nothing (every bound 0: the paper's
+/// controller, bit for bit). The delay is stated in whole control periods, as the plant has it.
+fn actuators_to_core(a: &ActuatorModel, dt: f64, cfg: &mut ControllerConfig) {
+    if a.ideal || std::env::var("EXP_NO_STATE").is_ok() {
+        return;
+    }
+    if std::env::var("EXP_OBS_CMD").is_ok() {
+        mmuav_core::control::design::EXP_OBS_CMD.store(true, std::sync::atomic::Ordering::Relaxed);
+    }
+    if std::env::var("EXP_NO_CORNER").is_ok() {
+        mmuav_core::control::design::EXP_NO_CORNER.store(true, std::sync::atomic::Ordering::Relaxed);
+    }
+    let b = &mut cfg.bounds;
+    b.rotor_tau_up_s = a.rotor_tau_up_s as f32;
+    b.rotor_tau_down_s = a.rotor_tau_down_s as f32;
+    b.arm_tau_s = a.arm_tau_s as f32;
+    b.delay_s = (a.delay_periods as f64 * dt) as f32;
+}
+
 impl Simulation {
     /// A simulation of `variant` on `scenario`, at the scenario's initial state, armed.
     ///
@@ -343,6 +365,11 @@ impl Simulation {
         let mut cfg = ControllerConfig::default();
         plant_to_core(&scenario.plant, &mut cfg);
         noise_to_core(&scenario.noise, &mut cfg);
+        actuators_to_core(
+            &scenario.actuators.resolve(scenario.dt()),
+            scenario.dt(),
+            &mut cfg,
+        );
         for (k, v) in &scenario.controller.params {
             cfg.set_param(k, *v)
                 .map_err(|e| SimError::Controller(format!("controller.params.{k}: {e}")))?;

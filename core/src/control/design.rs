@@ -20,17 +20,33 @@
 //!    and a delay has the open loop `omega_c e^(-sT) / (s (1 + s tau))`, phase margin
 //!    `pi/2 - atan(omega_c tau) - omega_c T`. 45 degrees (MIL-F-9490D, SAE AS94900) gives the
 //!    corner `omega_max` solving `atan(omega tau) + omega T = pi/4` (`1/tau` without delay,
-//!    `pi/(4T)` without lag, infinite for neither).
+//!    `pi/(4T)` without lag, infinite for neither). `tau` is the slower rotor constant
+//!    (spin-down) for the six channels and the arm actuator's for the joints; `T` is the
+//!    transport delay plus the group delay of the estimator's filter on the rate the loop reads
+//!    (`rate_lag_s` for roll, pitch, yaw; `joint_rate_lag_s` for the joints; a first-order
+//!    filter's group delay below its corner is `1/(2 pi f_c)`, counted as delay). The
+//!    position and velocity estimates' lag is not stated (none for z, x, y).
 //! 3. Boundary layer: `phi' = max(phi, Q sigma_s, k / omega_max)`: the layer holds the noise
 //!    at `Q = 3` sigma (99.7 % of Gaussian samples), and the in-layer loop `k/phi'` stays at or
 //!    below the corner. The reaching condition of Theorem 1 (`k >= D + eta` outside the layer)
 //!    does not involve `phi`: it is kept as it was; inside, the precision is `phi'/lambda`.
-//! 4. Observer: `kappa' = min(kappa, omega_max, S (k - eta) / (Q sigma_v))`. The observer's
+//! 4. Observer: `kappa' = min(kappa, S (k - eta) / (Q sigma_v))`. The observer's
 //!    estimate is `kappa` times the high-passed rate noise `sigma_v` (`alpha_hat_n = kappa n
 //!    s/(s + kappa)`, white noise well above `kappa`), so at `Q` sigma its noise is
 //!    `Q kappa sigma_v`. With the observer the reaching condition reads `k >= |alpha_tilde| +
 //!    eta`; we give the noise part the share `S = 1/2` of that budget (the other half to the
-//!    observer's lag on a changing disturbance).
+//!    observer's lag on a changing disturbance). The lag does not bound `kappa` (an earlier
+//!    rule `kappa' <= omega_max` did, and measured worse): the observer is not an integrator
+//!    loop behind the actuator. Where it reads the modelled applied input (the fuzzy
+//!    variants, [`crate::control::actuator_model`]) the actuator is in its model and the
+//!    estimate does not feed back through the lag; where it reads the command (csmc-dob) it is
+//!    the classical disturbance observer with the nominal plant `P_n` and the filter
+//!    `Q = kappa/(s + kappa)`, robustly stable against the multiplicative actuator error
+//!    `Delta = e^(-sT)/(1 + s tau) - 1` when `sup |Delta Q| < 1` (small gain; e.g. Sariyildiz
+//!    and Ohnishi, *Stability and robustness of disturbance-observer-based motion control
+//!    systems*, IEEE TIE 2015): 0.78 at `kappa = 120` with 25 ms and 1 ms (test
+//!    `observer_meets_small_gain_on_the_stated_actuators`); within the observer's bandwidth
+//!    it compensates the lag.
 //! 5. Dead zone of every adaptive law: `s0 = max(dead_zone phi', Q sigma_s)`, used as Slotine
 //!    and Li's `s_delta = s - s0 sat(s/s0)` (continuous; zero inside `|s| < s0`).
 //! 6. Reference noise of the attitude loops: the x/y laws command
@@ -51,6 +67,16 @@
 //!    that bias to stay below the share `E = 0.1` of the product a fault gives at the edge of
 //!    the dead zone with the full switching authority (`s0 k`):
 //!    `a = min(1, 2 E s0 k / (c sigma_s^2))`. Zero noise: `a = 1`, no filter.
+//!
+//! 8. Cascade: the horizontal loops x, y command the attitude loops (their `U5, U6` become
+//!    `phi_d, theta_d` through (22)). When rule 3 slows the attitude loops' in-layer pole
+//!    `k/phi` by the factor `c = min_j(min(k_j/phi_j, omega_max) / (k_j/phi_j))` (roll, pitch;
+//!    the lag part of rule 3), the horizontal loops are slowed by the same factor,
+//!    `phi'_x = max(rule 3, phi_x / c)`: the design keeps its own separation of the outer from
+//!    the inner loop (cascade practice: PX4's position, attitude and rate loops each a step
+//!    slower than the one they drive; Astrom and Murray, *Feedback Systems*, 12.4). `c = 1`
+//!    without lag, and for Table 4's gains at the stated vehicle (`k/phi = 20` below the
+//!    corner), so only `csmc`'s Theorem-1 gains (`k/phi` up to 940 1/s) are moved.
 //!
 //! Every quantity is computed in `f32` from the stated bounds; nothing here was fitted to a
 //! simulated outcome. Derivation and numbers: `docs/paper-mapping.md`, "Loop design".
@@ -150,8 +176,12 @@ fn hypot(a: f32, b: f32) -> f32 {
 pub fn design(g: &Gains, b: &VehicleBounds, lg: &LoopGains, grav: f32, dt: f32) -> Design {
     let n = &b.noise;
     let q = NOISE_QUANTILE;
-    let corner_ch = loop_corner(b.rotor_tau_s, b.delay_s);
-    let corner_arm = loop_corner(b.arm_tau_s, b.delay_s);
+    // rule 2: the slower rotor constant (spin-down), the delay plus the group delay of the
+    // filter on the rate each loop reads
+    let rotor_tau = b.rotor_tau_up_s.max(b.rotor_tau_down_s);
+    let corner_att = loop_corner(rotor_tau, b.delay_s + b.rate_lag_s);
+    let corner_ch = loop_corner(rotor_tau, b.delay_s);
+    let corner_arm = loop_corner(b.arm_tau_s, b.delay_s + b.joint_rate_lag_s);
     let mut d = Design {
         boundary: g.boundary,
         boundary_arm: lg.boundary_arm,
@@ -161,7 +191,7 @@ pub fn design(g: &Gains, b: &VehicleBounds, lg: &LoopGains, grav: f32, dt: f32) 
         gain_filter: [1.0; 8],
         sigma_s: [0.0; 8],
         corner: [
-            corner_ch, corner_ch, corner_ch, corner_ch, corner_ch, corner_ch, corner_arm,
+            corner_att, corner_att, corner_att, corner_ch, corner_ch, corner_ch, corner_arm,
             corner_arm,
         ],
         dt,
@@ -189,6 +219,17 @@ pub fn design(g: &Gains, b: &VehicleBounds, lg: &LoopGains, grav: f32, dt: f32) 
     // the outer loops first (z, x, y), then the reference noise of roll and pitch, then the
     // rest
     let mut v_cmd_noise = 0.0f32;
+    // rule 8: how much rule 3 slows the attitude loops the horizontal loops command (the lag
+    // part; 1 = not at all)
+    let mut cascade = 1.0f32;
+    for j in [0usize, 1] {
+        let (k, phi0) = (lg.k[j], g.boundary[j]);
+        if k > 0.0 && phi0 > 0.0 {
+            let w0 = k / phi0;
+            let w = w0.min(corner_att);
+            cascade = cascade.min(w / w0);
+        }
+    }
     for i in [3usize, 4, 5, 0, 1, 2, 6, 7] {
         // `& 7` (a no-op here) lets the compiler see every index below 8: no bounds check,
         // no panic path on the flight computer (benches/mcu's panic check)
@@ -217,14 +258,18 @@ pub fn design(g: &Gains, b: &VehicleBounds, lg: &LoopGains, grav: f32, dt: f32) 
         } else {
             lg.boundary_arm[i - 6]
         };
-        let phi = phi0.max(q * sigma_s).max(k / corner);
+        let mut phi = phi0.max(q * sigma_s).max(k / corner);
+        if i == 4 || i == 5 {
+            // rule 8: the horizontal loops keep their separation from the attitude loops
+            phi = phi.max(phi0 / cascade);
+        }
         // rule 4
         let kap0 = if i < 6 {
             g.kappa[i]
         } else {
             g.kappa_arm[i - 6]
         };
-        let mut kap = kap0.min(corner);
+        let mut kap = kap0;
         if sv > 0.0 {
             kap = kap.min(OBSERVER_NOISE_SHARE * (k - eta_of(i)).max(0.0) / (q * sv));
         }
@@ -385,26 +430,95 @@ mod tests {
         assert_eq!(d.sigma_s[2], gyro_only);
     }
 
-    /// Rules 3-4 with lag and delay: every loop's `k/phi'` and `kappa'` at or below the corner.
+    /// Rule 3 with lag and delay: every loop's `k/phi'` at or below the corner; rule 4: the
+    /// lag leaves `kappa` alone; rule 2: the filter lags count on the loops that read them.
     #[test]
     fn lagged_vehicle_loops_stay_below_the_corner() {
         let (g, lg) = table4();
         let b = VehicleBounds {
-            rotor_tau_s: 0.025,
+            rotor_tau_up_s: 0.0125,
+            rotor_tau_down_s: 0.025,
             arm_tau_s: 0.02,
             delay_s: 0.001,
+            rate_lag_s: 0.004,
+            joint_rate_lag_s: 0.008,
             ..VehicleBounds::default()
         };
         let d = design(&g, &b, &lg, 9.81, 1e-3);
-        std::println!("rotor lag 25 ms, arm lag 20 ms, delay 1 ms: {d:?}");
+        std::println!("rotor lag 12.5/25 ms, arm lag 20 ms, delay 1 ms, filters 4/8 ms: {d:?}");
         for i in 0..6 {
             assert!(g.k[i] / d.boundary[i] <= d.corner[i] * 1.0001);
-            assert!(d.kappa[i] <= d.corner[i]);
         }
         for i in 0..2 {
             assert!(g.k_arm[i] / d.boundary_arm[i] <= d.corner[6 + i] * 1.0001);
-            assert!(d.kappa_arm[i] <= d.corner[6 + i]);
         }
-        assert!(d.kappa[0] < g.kappa[0] && d.boundary_arm[0] > g.boundary_arm[0]);
+        assert_eq!(d.kappa, g.kappa);
+        assert_eq!(d.kappa_arm, g.kappa_arm);
+        // the arm (k/phi = 100) is above its corner: widened; Table 4's channels (20) are not
+        assert!(d.boundary_arm[0] > g.boundary_arm[0]);
+        assert_eq!(d.boundary, g.boundary);
+        // the gyro filter slows the attitude corner below z's
+        assert!(d.corner[0] < d.corner[3]);
+        assert_eq!(d.corner[3], loop_corner(0.025, 0.001));
+        assert_eq!(d.corner[0], loop_corner(0.025, 0.001 + 0.004));
+    }
+
+    /// Rule 8: when the attitude layers are widened for the lag (Theorem 1's gains of `csmc`),
+    /// the horizontal loops' in-layer poles are slowed by the same factor; Table 4's are not.
+    #[test]
+    fn horizontal_loops_keep_their_separation_from_the_attitude_loops() {
+        let g = Gains::default();
+        let csmc = LoopGains {
+            k: g.csmc_k,
+            k_arm: g.csmc_k_arm,
+            boundary_arm: g.csmc_boundary_arm,
+            observer: false,
+        };
+        let b = VehicleBounds {
+            rotor_tau_up_s: 0.0125,
+            rotor_tau_down_s: 0.025,
+            delay_s: 0.001,
+            ..VehicleBounds::default()
+        };
+        let ideal = design(&g, &VehicleBounds::default(), &csmc, 9.81, 1e-3);
+        let d = design(&g, &b, &csmc, 9.81, 1e-3);
+        let w = |k: f32, phi: f32| k / phi;
+        let c = (0..2)
+            .map(|j| w(g.csmc_k[j], d.boundary[j]) / w(g.csmc_k[j], ideal.boundary[j]))
+            .fold(1.0f32, f32::min);
+        assert!(c < 1.0, "{c}");
+        for i in [4usize, 5] {
+            let ratio = w(g.csmc_k[i], d.boundary[i]) / w(g.csmc_k[i], ideal.boundary[i]);
+            assert!((ratio - c).abs() < 1e-4 * c, "{i}: {ratio} vs {c}");
+        }
+        // Table 4's gains: the attitude loops are not slowed, nor are x, y
+        let (g4, lg4) = table4();
+        assert_eq!(design(&g4, &b, &lg4, 9.81, 1e-3).boundary, g4.boundary);
+    }
+
+    /// Rule 4's argument: the disturbance observer on the command (csmc-dob) with the stated
+    /// actuators (rotor 25 ms, 1 ms delay) meets the small-gain condition `sup |Delta Q| < 1`
+    /// at Table 4's `kappa = 120`; the figure 0.78 of the module doc, on a log grid
+    /// 0.1..1e5 rad/s.
+    #[test]
+    fn observer_meets_small_gain_on_the_stated_actuators() {
+        let sup = |kappa: f64, tau: f64, delay: f64| {
+            let mut m = 0.0f64;
+            for i in 0..=6000 {
+                let w = 10f64.powf(-1.0 + 6.0 * i as f64 / 6000.0);
+                // Delta = e^(-jwT) / (1 + jw tau) - 1, Q = kappa / (jw + kappa)
+                let (c, s) = ((w * delay).cos(), -(w * delay).sin());
+                let den = 1.0 + (w * tau) * (w * tau);
+                let (re, im) = ((c + s * w * tau) / den - 1.0, (s - c * w * tau) / den);
+                let q = kappa / (w * w + kappa * kappa).sqrt();
+                m = m.max((re * re + im * im).sqrt() * q);
+            }
+            m
+        };
+        let g = Gains::default();
+        let v = sup(g.kappa[0] as f64, 0.025, 0.001);
+        assert!(v < 1.0 && (v - 0.78).abs() < 0.01, "{v}");
+        // the arm: 5 ms, 1 ms
+        assert!(sup(g.kappa_arm[0] as f64, 0.005, 0.001) < 0.5);
     }
 }

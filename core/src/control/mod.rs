@@ -10,11 +10,14 @@
 //! - [`observer`]: the nonlinear disturbance observer (88)-(93).
 //! - [`multirate`]: the multi-rate option (ours, `FIS_DIV`, off by default): the fuzzy
 //!   estimates and their laws in staggered groups, one group per step.
+//! - [`actuator_model`]: the controller's copy of the stated actuators (ours): the applied
+//!   input the observers and adaptive laws read.
 //! - [`design`]: the loop design from the vehicle's stated noise, lags and delay (ours).
 //!
 //! Each module opens with its equations. None of them knows the controller: what they use is below them:
 //! [`crate::fuzzy`], [`crate::model`], [`crate::params`] and [`crate::trig`].
 
+pub mod actuator_model;
 pub mod adaptive;
 pub mod csmc;
 pub mod design;

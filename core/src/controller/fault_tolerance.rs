@@ -183,8 +183,10 @@ impl Controller {
         r
     }
 
-    /// After the allocation: the monitor's residual observer sees what was commanded, and the
+    /// After the allocation: the monitor's residual observer sees what the stated actuators
+    /// apply (`u_applied`, `forces_applied`; the allocation on the ideal vehicle), and the
     /// thrust the altitude law asked (`u4_request`) is held against `T_max`.
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn fault_tolerance_end(
         &mut self,
         dt: f32,
@@ -192,6 +194,8 @@ impl Controller {
         nom: &NominalModel,
         u4_request: f32,
         a: &Allocation,
+        u_applied: &[f32; 4],
+        forces_applied: &[f32; 6],
         status: &mut Status,
     ) {
         let v = channel_velocities4(m);
@@ -199,7 +203,7 @@ impl Controller {
         let g = [nom.g[0], nom.g[1], nom.g[2], nom.g[3]];
         self.ft
             .monitor
-            .update(dt, &v, &f, &g, &a.achieved, &a.forces);
+            .update(dt, &v, &f, &g, u_applied, forces_applied);
         // The thrust the rotors give with the torques asked is what the allocation delivered
         // when it had to cut the thrust (roll and pitch come first).
         let short = a.unallocated[3] > 0.01 * u4_request.max(1.0);

@@ -16,7 +16,7 @@
 //! Every scalar channel has the law shape (37)/(70)/(94) ([`Controller::bracket`]).
 
 use super::{neutral_channel, Controller, VirtualControlTap};
-use crate::allocation::Allocation;
+use crate::control::actuator_model::ActuatorInput;
 use crate::control::adaptive::ChannelEstimate;
 use crate::control::csmc::{arm_torque, desired_acceleration, divide_gain};
 use crate::control::sliding::{boundary_distance, wrap_angle, SlidingState, SlidingSurface};
@@ -97,8 +97,49 @@ impl Controller {
         if a.saturated {
             status.insert(Status::ALLOCATION_SATURATED);
         }
-        self.fault_tolerance_end(dt, m, &nom, laws[3].u, &a, &mut status);
-        self.update_estimators(dt, m, &nom, &est, &laws, &arm, &a, status);
+        // what the actuators apply during the coming period (the stated actuator model;
+        // the allocated command itself on the ideal vehicle)
+        let applied = self.act.preview(&ActuatorInput {
+            forces: a.forces,
+            tau: arm.tau,
+        });
+        let applied_u = if self.act.is_identity() {
+            a.achieved
+        } else {
+            self.alloc.forward(&applied.forces)
+        };
+        self.fault_tolerance_end(
+            dt,
+            m,
+            &nom,
+            laws[3].u,
+            &a,
+            &applied_u,
+            &applied.forces,
+            &mut status,
+        );
+        // The observer is built on the model the law uses (observer.rs, paper-notes item 11):
+        // the fuzzy variants' model `F_hat + g_hat U` learns `g_hat` against the applied input,
+        // so their observer reads the applied input too; csmc-dob's nominal model (23) knows no
+        // actuator, and its observer on the command is the classical disturbance observer, which
+        // compensates the actuator's lag within its bandwidth (crate::control::design, rule 4).
+        let obs_input = if self.variant.uses_fuzzy() {
+            (applied_u, applied.tau)
+        } else {
+            (a.achieved, arm.tau)
+        };
+        self.update_estimators(
+            dt,
+            m,
+            &nom,
+            &est,
+            &laws,
+            &arm,
+            &applied_u,
+            &applied.tau,
+            &obs_input,
+            status,
+        );
 
         Command {
             u: a.achieved,
@@ -421,9 +462,11 @@ impl Controller {
         }
     }
 
-    /// Observer (88)-(89) and adaptive-law (71) updates with what was applied: the allocated
-    /// `U1..U4`, and for x/y the `U5, U6` that the *measured* attitude produces (20)-(21) with
-    /// the allocated thrust. The adaptive laws of a channel are gated by [`Self::may_adapt`].
+    /// Observer (88)-(89) and adaptive-law (71) updates with what was applied: the `U1..U4` and
+    /// arm torques `tau_applied` the stated actuators apply during the period (the allocated
+    /// ones on the ideal vehicle; [`crate::actuator_model`]), and for x/y the `U5, U6` that the
+    /// *measured* attitude produces (20)-(21) with that thrust. The adaptive laws of a channel
+    /// are gated by [`Self::may_adapt`].
     #[allow(clippy::too_many_arguments)]
     fn update_estimators(
         &mut self,
@@ -433,7 +476,9 @@ impl Controller {
         est: &Estimates,
         laws: &[ChannelLaw; 6],
         arm: &ArmLaw,
-        a: &Allocation,
+        u_applied: &[f32; 4],
+        tau_applied: &[f32; 2],
+        obs_input: &([f32; 4], [f32; 2]),
         status: Status,
     ) {
         let g = self.gains;
@@ -441,21 +486,26 @@ impl Controller {
         let vel = channel_velocities(m);
         let applied_v = virtual_from_attitude_sc(&nom.attitude);
         let applied = [
-            a.achieved[0],
-            a.achieved[1],
-            a.achieved[2],
-            a.achieved[3],
+            u_applied[0],
+            u_applied[1],
+            u_applied[2],
+            u_applied[3],
             applied_v[0],
             applied_v[1],
         ];
         let mut g_applied = nom.g;
-        g_applied[4] = a.achieved[3] / mt;
-        g_applied[5] = a.achieved[3] / mt;
+        g_applied[4] = u_applied[3] / mt;
+        g_applied[5] = u_applied[3] / mt;
         if self.variant.uses_observer() {
+            let (ou4, otau) = obs_input;
+            let ou = [ou4[0], ou4[1], ou4[2], ou4[3], applied_v[0], applied_v[1]];
+            let mut og = nom.g;
+            og[4] = ou4[3] / mt;
+            og[5] = ou4[3] / mt;
             let model: [f32; 6] =
-                core::array::from_fn(|i| laws[i].f_hat + g_applied[i] * est.ch[i].rho * applied[i]);
+                core::array::from_fn(|i| laws[i].f_hat + og[i] * est.ch[i].rho * ou[i]);
             self.obs.update(dt, &g.kappa, &vel, &model);
-            let bt = mul2(&arm.b_hat, arm.tau);
+            let bt = mul2(&arm.b_hat, *otau);
             self.obs_arm.update(
                 dt,
                 &g.kappa_arm,
@@ -506,8 +556,14 @@ impl Controller {
                 });
                 if open[0] || open[1] {
                     let a = [self.design.gain_filter[6], self.design.gain_filter[7]];
-                    self.fuzzy
-                        .adapt_arm_due_latest_filtered(&ga, law_dt, sd, arm.tau, &due, a);
+                    self.fuzzy.adapt_arm_due_latest_filtered(
+                        &ga,
+                        law_dt,
+                        sd,
+                        *tau_applied,
+                        &due,
+                        a,
+                    );
                 }
             }
         }
