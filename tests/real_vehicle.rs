@@ -5,9 +5,13 @@
 //! rule (after 5 s, |e_z| <= 0.3 m and horizontal error <= 1 m), and the actuators really act
 //! (the produced rotor forces are not the commanded ones). And on `scenario2-mocap.toml` (the real
 //! sensors and the estimator too): the estimate csmc-dob reads stays finite and follows the truth.
+//! And PT2FASMC with the controller's model of the stated actuators (issue 18,
+//! `mmuav_core::control::actuator_model`): it flies and tracks the real actuators with an
+//! increment energy of U1..U3 within 10x its ideal-vehicle figure (issue 18's target), where
+//! without the model (the same run with `VB_TAU_* = VB_DELAY = 0`) it is over 100x.
 
 use mmuav_core::controller::Variant;
-use mmuav_sim::metrics::{TrackWatch, LOST_TRACK};
+use mmuav_sim::metrics::{Accumulator, TrackWatch, LOST_TRACK};
 use mmuav_sim::scenario::Scenario;
 use mmuav_sim::sim::Simulation;
 use std::path::PathBuf;
@@ -91,5 +95,58 @@ fn on_scenario2_mocap_the_estimate_that_csmc_dob_reads_follows_the_truth() {
         "csmc-dob on scenario2-mocap: {} steps, diverged: {:?}",
         sim.steps(),
         sim.diverged()
+    );
+}
+
+/// One whole run of `variant` on `sc`: (diverged, lost track at, increment energy of U1..U3).
+fn fly(sc: &Scenario, variant: Variant) -> (Option<String>, Option<f64>, f64) {
+    let mut sim = Simulation::new(sc, variant).unwrap();
+    let mut watch = TrackWatch::new(LOST_TRACK);
+    let mut acc = Accumulator::new(
+        sc.dt(),
+        sc.total_steps(),
+        sc.metrics.chattering_samples as u64,
+    );
+    while !sim.finished() && sim.diverged().is_none() {
+        let r = *sim.step();
+        watch.push(&r);
+        acc.push(&r);
+    }
+    let d = sim.diverged().map(|s| s.to_string());
+    let s = acc.finish(d.is_some(), 0.0);
+    (d, watch.lost_at(), s.chattering.increment_energy.u1_u3)
+}
+
+/// PT2FASMC on the real actuators: with the actuator model (what the simulator states from the
+/// file's `[actuators]`) it flies all 45 s, never loses track, and its increment energy of
+/// U1..U3 is within 10x the ideal vehicle's (issue 18's target; measured 1.1x,
+/// docs/results.md); with the model switched off (`VB_TAU_UP = VB_TAU_DOWN = VB_TAU_ARM =
+/// VB_DELAY = 0`: observer and gain laws read the command) the figure is over 100x (measured
+/// 550x): the model is what removes it.
+#[test]
+fn pt2fasmc_tracks_the_real_actuators_with_the_actuator_model() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let ideal = Scenario::load(root.join("scenarios/scenario2.toml")).unwrap();
+    let real = Scenario::load(root.join("scenarios/scenario2-real-actuators.toml")).unwrap();
+    let (d, _, ie_ideal) = fly(&ideal, Variant::Pt2fasmc);
+    assert!(d.is_none() && ie_ideal > 0.0, "{d:?} {ie_ideal}");
+    let (d, lost, ie) = fly(&real, Variant::Pt2fasmc);
+    assert!(d.is_none(), "diverged: {d:?}");
+    assert_eq!(lost, None, "lost track at {lost:?} s");
+    assert!(
+        ie <= 10.0 * ie_ideal,
+        "increment energy {ie} vs ideal {ie_ideal}"
+    );
+    let mut unmodelled = real.clone();
+    for k in ["VB_TAU_UP", "VB_TAU_DOWN", "VB_TAU_ARM", "VB_DELAY"] {
+        unmodelled.controller.params.insert(k.into(), 0.0);
+    }
+    let (_, _, ie_cmd) = fly(&unmodelled, Variant::Pt2fasmc);
+    assert!(
+        ie_cmd > 100.0 * ie_ideal,
+        "without the model: {ie_cmd} vs ideal {ie_ideal}"
+    );
+    println!(
+        "pt2fasmc IE U1..U3: ideal {ie_ideal}, real actuators {ie}, without the model {ie_cmd}"
     );
 }

@@ -337,20 +337,30 @@ fn noise_to_core(n: &NoiseSpec, cfg: &mut ControllerConfig) {
 /// sizes the loops from the lags. Ideal actuators state nothing (every bound 0: the paper's
 /// controller, bit for bit). The delay is stated in whole control periods, as the plant has it.
 fn actuators_to_core(a: &ActuatorModel, dt: f64, cfg: &mut ControllerConfig) {
-    if a.ideal || std::env::var("EXP_NO_STATE").is_ok() {
+    if a.ideal {
         return;
-    }
-    if std::env::var("EXP_OBS_CMD").is_ok() {
-        mmuav_core::control::design::EXP_OBS_CMD.store(true, std::sync::atomic::Ordering::Relaxed);
-    }
-    if std::env::var("EXP_NO_CORNER").is_ok() {
-        mmuav_core::control::design::EXP_NO_CORNER.store(true, std::sync::atomic::Ordering::Relaxed);
     }
     let b = &mut cfg.bounds;
     b.rotor_tau_up_s = a.rotor_tau_up_s as f32;
     b.rotor_tau_down_s = a.rotor_tau_down_s as f32;
     b.arm_tau_s = a.arm_tau_s as f32;
     b.delay_s = (a.delay_periods as f64 * dt) as f32;
+}
+
+/// With real sensors the estimator's rate filters are part of each loop's lag: their group delay
+/// (first order at `f_c`: `1/(2 pi f_c)`, 4.0 ms at the gyro's 40 Hz, 8.0 ms at the joints'
+/// 20 Hz) is stated to the loop design (`VB_LAG_RATE`, `VB_LAG_QD`). A cut-off of 0 or less
+/// (no filter) states nothing.
+fn filters_to_core(e: &mmuav_core::estimation::EstimatorConfig, cfg: &mut ControllerConfig) {
+    let lag = |hz: f32| {
+        if hz > 0.0 && hz.is_finite() {
+            1.0 / (2.0 * core::f32::consts::PI * hz)
+        } else {
+            0.0
+        }
+    };
+    cfg.bounds.rate_lag_s = lag(e.gyro_cutoff_hz);
+    cfg.bounds.joint_rate_lag_s = lag(e.joint_rate_cutoff_hz);
 }
 
 impl Simulation {
@@ -370,6 +380,12 @@ impl Simulation {
             scenario.dt(),
             &mut cfg,
         );
+        if scenario.sensors.model == SensorModel::Real {
+            filters_to_core(
+                &scenario.sensors.estimator_config(scenario.plant.g),
+                &mut cfg,
+            );
+        }
         for (k, v) in &scenario.controller.params {
             cfg.set_param(k, *v)
                 .map_err(|e| SimError::Controller(format!("controller.params.{k}: {e}")))?;
