@@ -87,6 +87,13 @@ pub struct PilOptions {
     pub resends: u32,
     /// Bytes flipped on the link.
     pub corrupt: Option<Corruption>,
+    /// The firmware's own timeout for a missing step frame (emulated time after its last
+    /// reply; zero: none): it then answers the step with its last good command, flagged
+    /// `pil_wire::OUT_TIMEOUT`, and counts the event.
+    pub firmware_timeout: Duration,
+    /// Steps whose frames are not sent at all (the first time; a resend goes out): lost
+    /// frames, for the test of the firmware's timeout.
+    pub drop_steps: Vec<u64>,
 }
 
 /// The firmware ELF `cargo build --release --bins` writes in `benches/mcu`.
@@ -105,6 +112,12 @@ impl Default for PilOptions {
             reply_timeout: Duration::from_secs(2),
             resends: 3,
             corrupt: None,
+            // CHOICE: 1 s, half the host's reply timeout, so the firmware's hold answers a
+            // lost frame before the host resends it; far above a step's wall time (about 10 ms
+            // at RTF 0.1), so a busy host does not trip it. (Under -icount with sleep=on the
+            // emulated clock runs at wall-clock speed while the firmware waits.)
+            firmware_timeout: Duration::from_secs(1),
+            drop_steps: Vec::new(),
         }
     }
 }
@@ -128,6 +141,12 @@ pub struct PilStats {
     pub estimator: bool,
     /// Steps answered with the held command.
     pub held_steps: Vec<u64>,
+    /// Of those, the steps the firmware held because its timeout fired (no frame came).
+    pub timeout_steps: Vec<u64>,
+    /// Timeouts the firmware counted (`PIL_STATS`).
+    pub firmware_timeouts: u32,
+    /// Step frames not sent on purpose ([`PilOptions::drop_steps`]).
+    pub frames_dropped: u32,
     /// Corrupt frames the firmware counted.
     pub frame_errors: u32,
     /// Step frames corrupted on purpose ([`PilOptions::corrupt`]).
@@ -441,7 +460,11 @@ impl Link {
                 self.stats.frames_corrupted += 1;
             }
         }
-        self.stream.write_all(&out).map_err(io)?;
+        if self.opts.drop_steps.contains(&k) {
+            self.stats.frames_dropped += 1;
+        } else {
+            self.stream.write_all(&out).map_err(io)?;
+        }
         let mut sends = 0;
         let mut hil: Option<HIL_ACTUATOR_CONTROLS_DATA> = None;
         loop {
@@ -480,6 +503,9 @@ impl Link {
                     let m = rep.estimate.map_or(*m, |(est, _)| est.measurement);
                     if held {
                         self.stats.held_steps.push(k);
+                        if rep.flags & wire::OUT_TIMEOUT != 0 {
+                            self.stats.timeout_steps.push(k);
+                        }
                     } else if rep.estimate.is_none() || rep.instructions > 0 {
                         if self
                             .max_input
@@ -657,6 +683,11 @@ impl PilComputer {
                 wire::int(params.len() as u32),
                 h[0],
                 h[1],
+                wire::int(
+                    u32::try_from(opts.firmware_timeout.as_micros())
+                        .unwrap_or(u32::MAX)
+                        .min(16_000_000),
+                ),
             ],
         ))?;
         let ready = link.expect_frame(wire::ID_READY, "PIL_READY")?;
@@ -721,6 +752,7 @@ impl PilComputer {
         l.stats.stack_painted_bytes = wire::as_int(d[6]).unwrap_or(0);
         l.stats.stack_setup_high_water_bytes = wire::as_int(d[7]);
         l.stats.controller_bytes = wire::as_int(d[8]).unwrap_or(0);
+        l.stats.firmware_timeouts = wire::as_int(d[9]).unwrap_or(0);
         // The firmware exits through semihosting after PIL_STATS.
         let deadline = Instant::now() + Duration::from_secs(5);
         while Instant::now() < deadline {

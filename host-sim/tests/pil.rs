@@ -198,3 +198,56 @@ fn pil_with_real_sensors_runs_the_estimator_on_the_firmware_and_equals_the_host_
     assert_eq!((stats.frame_errors, stats.resends), (0, 0));
     assert!(stats.estimator_instructions.iter().all(|&n| n > 500));
 }
+
+#[test]
+#[ignore = "needs qemu-system-arm and the PIL firmware (cd benches/mcu && cargo build --release --bins); scripts/test-all.sh runs it"]
+fn missing_frames_trip_the_firmware_timeout_which_holds_the_last_command() {
+    // Three step frames are never sent. The firmware's timeout (50 ms of emulated time, which
+    // runs at wall-clock speed while it waits) answers each with its last good command, flagged
+    // and counted, long before the host's 2 s resend: no resend, the vehicle keeps flying.
+    let sc = scenario2(1.0);
+    let v = Variant::Pt2fasmc;
+    let mut sim = Simulation::new(&sc, v).unwrap();
+    let opts = PilOptions {
+        firmware_timeout: Duration::from_millis(50),
+        drop_steps: vec![200, 400, 600],
+        ..PilOptions::default()
+    };
+    let fc = PilComputer::start(sim.controller(), &opts).unwrap_or_else(|e| panic!("{e}"));
+    sim.set_flight_computer(Box::new(fc.clone()));
+    let mut host = Simulation::new(&sc, v).unwrap();
+    let mut max_dev: f64 = 0.0;
+    while !sim.finished() {
+        let r = *sim.step();
+        let h = *host.step();
+        assert_eq!(sim.diverged(), None);
+        if r.step == 200 {
+            // The held command is the step before's.
+            assert_eq!(r.command.rotor_forces, host_prev_forces(&sc, v, 199));
+        }
+        let d = (0..3)
+            .map(|i| (r.state.position[i] - h.state.position[i]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        max_dev = max_dev.max(d);
+    }
+    let stats = fc.finish().unwrap();
+    assert_eq!(stats.frames_dropped, 3, "{stats:?}");
+    assert_eq!(stats.firmware_timeouts, 3, "{stats:?}");
+    assert_eq!(stats.timeout_steps, vec![200, 400, 600], "{stats:?}");
+    assert_eq!(stats.held_steps, vec![200, 400, 600], "{stats:?}");
+    assert_eq!((stats.resends, stats.frame_errors), (0, 0), "{stats:?}");
+    assert_eq!(stats.firmware_steps, 997);
+    assert!(max_dev < 0.05, "{max_dev} m from the host run");
+}
+
+/// The rotor forces the host run commands at `step` (a fresh run up to it).
+fn host_prev_forces(sc: &Scenario, v: Variant, step: u64) -> [f32; 6] {
+    let mut s = Simulation::new(sc, v).unwrap();
+    loop {
+        let r = *s.step();
+        if r.step == step {
+            return r.command.rotor_forces;
+        }
+    }
+}

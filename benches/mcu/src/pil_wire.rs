@@ -83,6 +83,9 @@ pub const IN_RESET: u32 = 1;
 pub const IN_EFFECTIVENESS: u32 = 2;
 /// `PIL_OUT` flag: this reply holds the last good command: the frame received was corrupt.
 pub const OUT_HELD: u32 = 1;
+/// `PIL_OUT` flag (with [`OUT_HELD`]): no frame came within the firmware's timeout (`PIL_INIT`
+/// word 4, microseconds of the emulated clock) after its last reply.
+pub const OUT_TIMEOUT: u32 = 4;
 
 /// `PIL_READY` error codes.
 pub const READY_OK: u32 = 0;

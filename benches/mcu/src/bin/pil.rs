@@ -91,6 +91,28 @@ mod uart {
         unsafe { write_volatile(INTCLEAR, 0b10) };
     }
 
+    /// The next received byte, or `None` when `timer0`'s timeout fired first (sleeps until one
+    /// of the two).
+    pub fn read_or_timeout() -> Option<u8> {
+        // SAFETY: as in `init`.
+        unsafe {
+            loop {
+                cortex_m::interrupt::disable();
+                if read_volatile(STATE) & 0b10 != 0 {
+                    cortex_m::interrupt::enable();
+                    break;
+                }
+                if super::timer0::fired() {
+                    cortex_m::interrupt::enable();
+                    return None;
+                }
+                cortex_m::asm::wfi();
+                cortex_m::interrupt::enable();
+            }
+            Some(read_volatile(DATA) as u8)
+        }
+    }
+
     /// The next received byte (sleeps until it is there).
     pub fn read() -> u8 {
         // SAFETY: as in `init`.
@@ -120,10 +142,87 @@ mod uart {
     }
 }
 
-/// Every interrupt (only UART0 RX is enabled): clear it; `uart::read` does the rest.
+/// The firmware-side timeout for missing frames: CMSDK APB timer 0 of mps2-an386 (0x4000_0000,
+/// IRQ 8, counting down at the 25 MHz system clock; QEMU hw/arm/mps2.c). Armed after each reply
+/// with the timeout `PIL_INIT` asked for, stopped when the next frame is complete, so it never
+/// runs (nor interrupts) while a step is computed and timed. Its interrupt wakes `wfi`; the
+/// handler stops it and records that it fired.
+mod timer0 {
+    use super::{read_volatile, write_volatile};
+    use core::sync::atomic::{AtomicBool, Ordering};
+    const BASE: usize = 0x4000_0000;
+    const CTRL: *mut u32 = BASE as *mut u32;
+    const VALUE: *mut u32 = (BASE + 0x04) as *mut u32;
+    const RELOAD: *mut u32 = (BASE + 0x08) as *mut u32;
+    const INTCLEAR: *mut u32 = (BASE + 0x0C) as *mut u32;
+    const NVIC_ISER0: *mut u32 = 0xE000_E100 as *mut u32;
+    /// Its IRQ.
+    pub const IRQ: i16 = 8;
+    /// Timer ticks per microsecond (25 MHz).
+    pub const TICKS_PER_US: u32 = 25;
+    static FIRED: AtomicBool = AtomicBool::new(false);
+
+    /// Enables its interrupt in the NVIC (the timer itself stays off).
+    pub fn init() {
+        // SAFETY: timer 0's and the NVIC's registers; nothing else uses them.
+        unsafe {
+            write_volatile(CTRL, 0);
+            write_volatile(NVIC_ISER0, read_volatile(NVIC_ISER0) | (1 << IRQ));
+        }
+    }
+
+    /// Fires once after `us` microseconds of (virtual) time; 0: stays off.
+    pub fn arm(us: u32) {
+        FIRED.store(false, Ordering::SeqCst);
+        if us == 0 {
+            return;
+        }
+        let ticks = us.saturating_mul(TICKS_PER_US);
+        // SAFETY: as in `init`.
+        unsafe {
+            write_volatile(CTRL, 0);
+            write_volatile(INTCLEAR, 1);
+            write_volatile(RELOAD, ticks);
+            write_volatile(VALUE, ticks);
+            write_volatile(CTRL, 0b1001); // enable, interrupt enable
+        }
+    }
+
+    /// Stops it (and forgets a firing).
+    pub fn stop() {
+        // SAFETY: as in `init`.
+        unsafe {
+            write_volatile(CTRL, 0);
+            write_volatile(INTCLEAR, 1);
+        }
+        FIRED.store(false, Ordering::SeqCst);
+    }
+
+    /// The interrupt: stop, clear, record.
+    pub fn on_interrupt() {
+        // SAFETY: as in `init`.
+        unsafe {
+            write_volatile(CTRL, 0);
+            write_volatile(INTCLEAR, 1);
+        }
+        FIRED.store(true, Ordering::SeqCst);
+    }
+
+    /// Whether it fired since it was armed.
+    pub fn fired() -> bool {
+        FIRED.load(Ordering::SeqCst)
+    }
+}
+
+/// Every interrupt (UART0 RX and timer 0 are enabled): timer 0 records its timeout, the UART's
+/// is cleared (`uart::read` does the rest).
 #[cortex_m_rt::exception]
-unsafe fn DefaultHandler(_irqn: i16) {
-    uart::clear_interrupt();
+unsafe fn DefaultHandler(irqn: i16) {
+    if irqn == timer0::IRQ {
+        timer0::on_interrupt();
+    } else {
+        uart::clear_interrupt();
+    }
 }
 
 /// Counters of the link.
@@ -134,6 +233,10 @@ struct Link {
     held: u32,
     duplicates: u32,
     bytes_in: u32,
+    /// Steps answered held because no frame came within the timeout.
+    timeouts: u32,
+    /// The timeout `PIL_INIT` asked for, microseconds (0: none).
+    timeout_us: u32,
 }
 
 /// One received frame (a PIL frame is 256 bytes, held on the stack once per read: no boxing on
@@ -148,6 +251,8 @@ enum Frame {
     Sensor(HIL_SENSOR_DATA),
     /// Bad checksum, unknown message or malformed header.
     Corrupt,
+    /// No frame began within the timeout after the last reply.
+    Timeout,
 }
 
 const STX: u8 = 0xFD;
@@ -158,8 +263,12 @@ impl Link {
     fn read_frame(&mut self, raw: &mut MAVLinkV2MessageRaw) -> Frame {
         let buf = raw.as_mut_slice();
         loop {
+            let Some(b) = uart::read_or_timeout() else {
+                timer0::stop();
+                return Frame::Timeout;
+            };
             self.bytes_in = self.bytes_in.wrapping_add(1);
-            if uart::read() == STX {
+            if b == STX {
                 break;
             }
         }
@@ -172,6 +281,8 @@ impl Link {
         for b in buf[1 + HEADER..end].iter_mut() {
             *b = uart::read();
         }
+        // A whole frame: no timeout until the next reply re-arms it.
+        timer0::stop();
         self.bytes_in = self.bytes_in.wrapping_add(end as u32 - 1);
         // We never sign nor use 32-bit system ids: any incompatibility flag is corruption.
         if buf[2] != 0 {
@@ -247,6 +358,8 @@ impl Link {
         let (hil, out) = wire::step_out(step, c, rep);
         self.send(&hil);
         self.send(&out);
+        // The next step's frame is due: wait for it at most the timeout.
+        timer0::arm(self.timeout_us);
     }
 }
 
@@ -349,6 +462,7 @@ fn main() -> ! {
     let mut timer = Timer::new(&mut cp.SYST);
     let cal = timer.calibrate();
     uart::init();
+    timer0::init();
     let painted = paint::paint();
     run(&timer, &cal, painted)
 }
@@ -404,6 +518,7 @@ fn run(timer: &Timer, cal: &measure::Calibration, painted: usize) -> ! {
             Frame::Array(m) if m.kind == wire::ID_EST_INIT => *est_init = wire::parse_est_init(&m),
             Frame::Array(m) if m.kind == wire::ID_INIT => {
                 let mut code = init(&m, params, ctrl);
+                link.timeout_us = wire::as_int(m.data[4]).unwrap_or(0);
                 *est = None;
                 if let Some((cfg, m0)) = est_init.take() {
                     match Estimator::new(&cfg) {
@@ -506,6 +621,7 @@ fn run(timer: &Timer, cal: &measure::Calibration, painted: usize) -> ! {
                     wire::int(paint::DEPTH as u32),
                     init_high_water.map_or(-1.0, |b| wire::int(b as u32)),
                     wire::int(core::mem::size_of::<Controller>() as u32),
+                    wire::int(link.timeouts),
                 ];
                 link.send(&wire::frame(wire::ID_STATS, 0, &words));
                 out::print(format_args!(
@@ -523,6 +639,13 @@ fn run(timer: &Timer, cal: &measure::Calibration, painted: usize) -> ! {
                 link.frame_errors += 1;
                 if ctrl.is_some() {
                     hold(&mut link, ctrl.as_ref(), last);
+                }
+            }
+            Frame::Timeout => {
+                // The step's frame is missing: hold the last good command, flagged, counted.
+                link.timeouts += 1;
+                if ctrl.is_some() {
+                    hold_flagged(&mut link, ctrl.as_ref(), last, wire::OUT_TIMEOUT);
                 }
             }
         }
@@ -603,6 +726,16 @@ fn hold(
     ctrl: Option<&Controller>,
     last: &Option<(u64, Command, wire::StepReport)>,
 ) {
+    hold_flagged(link, ctrl, last, 0);
+}
+
+/// [`hold`] with `extra` flags besides [`wire::OUT_HELD`] (the timeout's).
+fn hold_flagged(
+    link: &mut Link,
+    ctrl: Option<&Controller>,
+    last: &Option<(u64, Command, wire::StepReport)>,
+    extra: u32,
+) {
     link.held += 1;
     let (step, cmd, last_good, detection, estimate) = match last {
         Some((k, c, r)) => (*k + 1, *c, Some(*k as u32), r.detection, r.estimate),
@@ -618,7 +751,7 @@ fn hold(
         },
     };
     let rep = wire::StepReport {
-        flags: wire::OUT_HELD,
+        flags: wire::OUT_HELD | extra,
         instructions: 0,
         frame_errors: link.frame_errors,
         last_good,
