@@ -33,7 +33,7 @@ use crate::plant::{self, ModelSwitches, PlantInput, PlantParams, PlantState};
 use crate::scenario::{AxisGenerator, AxisValue, NoiseSpec, Scenario};
 use crate::sensors::{true_acceleration, SensorModel, Sensors};
 use mmuav_core::controller::{Controller, Variant};
-use mmuav_core::estimation::{Estimate, Estimator, SensorFrame};
+use mmuav_core::estimation::{Estimate, Estimator, ImuSample, SensorFrame};
 use mmuav_core::fault::rotor_monitor::RotorDetection;
 use mmuav_core::params::ControllerConfig;
 use mmuav_core::signals::{Command, Measurement, Reference, Status};
@@ -183,6 +183,8 @@ struct EstimationLoop {
     accel: [f64; 3],
     /// The state the estimator was aligned on.
     aligned_on: Measurement,
+    /// The IMU sample of the last step (what the estimator read).
+    imu: Option<ImuSample>,
 }
 
 /// Something that happened during a run (for `events.csv`).
@@ -530,6 +532,7 @@ impl Simulation {
                 estimator,
                 accel,
                 aligned_on,
+                imu: None,
             }));
         }
         sim.last.state = state;
@@ -699,6 +702,51 @@ impl Simulation {
     /// Switch the ground plane at `z = 0` on or off.
     pub fn set_ground(&mut self, on: bool) {
         self.switches.ground = on;
+    }
+
+    /// Whether the estimator is in the loop (`[sensors] model = "real"`).
+    pub fn has_estimator(&self) -> bool {
+        self.estimation.is_some()
+    }
+
+    /// The IMU sample of the last step (body frame of model (1): z along the thrust; gyro
+    /// rad/s, accelerometer specific force m/s^2, `+g` on z at rest), `None` before the first
+    /// step and with `[sensors] model = "true_state"`.
+    pub fn last_imu(&self) -> Option<ImuSample> {
+        self.estimation.as_ref().and_then(|e| e.imu)
+    }
+
+    /// Aligns the estimator again on the current true state (after [`Simulation::set_plant_state`]
+    /// moved the vehicle before the first step, e.g. onto the ground), as [`Simulation::new`]
+    /// aligned it on the initial state; the accelerometer's next sample is taken with the hover
+    /// thrust when armed and no thrust when disarmed. Nothing with `true_state`.
+    pub fn align_estimator(&mut self) {
+        let m = self.true_measurement();
+        let input = PlantInput {
+            u: [
+                0.0,
+                0.0,
+                0.0,
+                if self.armed {
+                    plant::hover_thrust(&self.params)
+                } else {
+                    0.0
+                },
+            ],
+            tau: [0.0; 2],
+        };
+        let accel = true_acceleration(
+            &self.params,
+            &self.switches,
+            &self.state,
+            &input,
+            &self.disturbance(self.time()),
+        );
+        if let Some(e) = self.estimation.as_mut() {
+            e.estimator.initialise(&m);
+            e.aligned_on = m;
+            e.accel = accel;
+        }
     }
 
     /// Set the plant state (e.g. to start on the ground).
@@ -1039,6 +1087,7 @@ impl Simulation {
             }
             Some(e) => {
                 let frame = e.sensors.sample(t, &self.state, &e.accel, self.params.g);
+                e.imu = frame.imu;
                 let out = match self.external.as_mut() {
                     Some(fc) if fc.runs_estimator() => {
                         let r = reference.to_core();

@@ -221,6 +221,23 @@ fn positive(key: &str, v: f64) -> Result<(), String> {
 }
 
 impl SensorsSpec {
+    /// The `[sensors]` section of a TOML document (`mmuav-gateway sitl --sensors FILE`, a
+    /// campaign's override): other sections are ignored, so a whole scenario file serves too.
+    /// A document without `[sensors]`, a misspelt key or a bad value (checked against the
+    /// control rate `control_hz`) is an error naming it.
+    pub fn from_toml_section(text: &str, control_hz: f64) -> Result<SensorsSpec, String> {
+        let doc: toml::Table = toml::from_str(text).map_err(|e| e.to_string())?;
+        let section = doc
+            .get("sensors")
+            .ok_or_else(|| "no [sensors] section".to_string())?
+            .clone();
+        let spec: SensorsSpec = section
+            .try_into()
+            .map_err(|e: toml::de::Error| format!("[sensors]: {}", e.message()))?;
+        spec.validate(control_hz)?;
+        Ok(spec)
+    }
+
     /// Checks every value against the control rate `control_hz`; the error names the key
     /// (`sensors.fix.latency_s: ...`).
     pub fn validate(&self, control_hz: f64) -> Result<(), String> {
@@ -369,5 +386,20 @@ mod tests {
             "sensors.fix.outages[0]",
         );
         bad("[sensors.encoders]\nbits = 40\n", "sensors.encoders.bits");
+    }
+
+    #[test]
+    fn a_sensors_section_from_any_document() {
+        let text = "name = \"x\"\n[plant]\nm = 1.0\n[sensors.fix]\nsource = \"rtk_gnss\"\n";
+        let s = SensorsSpec::from_toml_section(text, 1000.0).unwrap();
+        assert_eq!(s.fix.params(), FixSource::RtkGnss.params());
+        let e = SensorsSpec::from_toml_section("[plant]\nm = 1.0\n", 1000.0).unwrap_err();
+        assert!(e.contains("no [sensors]"), "{e}");
+        let e = SensorsSpec::from_toml_section("[sensors]\nsede = 1\n", 1000.0).unwrap_err();
+        assert!(e.contains("sede"), "{e}");
+        let e = SensorsSpec::from_toml_section("[sensors.fix]\nlatency_s = -1.0\n", 1000.0)
+            .unwrap_err();
+        assert!(e.contains("sensors.fix.latency_s"), "{e}");
+        assert!(SensorsSpec::from_toml_section("[sensors", 1000.0).is_err());
     }
 }
