@@ -48,6 +48,26 @@ pub fn body_rates(euler: [f32; 3], rates: [f32; 3]) -> [f32; 3] {
     ]
 }
 
+/// A body vector of the simulator's body frame (x forward, y left, z along the thrust) in FRD:
+/// the same rotation of pi about x, `(x, -y, -z)`.
+pub fn body_to_frd(v: [f32; 3]) -> [f32; 3] {
+    [v[0], -v[1], -v[2]]
+}
+
+/// A vector of the local frame into the body frame of ZYX Euler angles `[roll, pitch, yaw]`
+/// (same convention on both sides: NED to FRD with NED angles): `R^T v`, `R = Rz Ry Rx`.
+pub fn to_body(euler: [f32; 3], v: [f32; 3]) -> [f32; 3] {
+    let (sr, cr) = euler[0].sin_cos();
+    let (sp, cp) = euler[1].sin_cos();
+    let (sy, cy) = euler[2].sin_cos();
+    let r = [
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ];
+    [0, 1, 2].map(|j| r[0][j] * v[0] + r[1][j] * v[1] + r[2][j] * v[2])
+}
+
 /// Quaternion `[w, x, y, z]` of ZYX Euler angles `[roll, pitch, yaw]`.
 pub fn quaternion(euler: [f32; 3]) -> [f32; 4] {
     let (sr, cr) = (euler[0] * 0.5).sin_cos();
@@ -191,6 +211,27 @@ mod tests {
         let q = quaternion([0.4, -0.3, 2.0]);
         let n: f32 = q.iter().map(|v| v * v).sum();
         assert!((n - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn body_vectors_map_like_the_local_ones() {
+        // R_ned(e_ned) body_to_frd(b) = to_ned(R(e) b): the same vector seen in both frames.
+        let e = [0.3f32, -0.2, 1.1];
+        let b = [0.5f32, -1.0, 9.0];
+        let r = rot(e);
+        let local: [f32; 3] = [0, 1, 2].map(|i| (0..3).map(|j| r[i][j] * b[j]).sum());
+        let rn = rot(euler_to_ned(e));
+        let f = body_to_frd(b);
+        let ned: [f32; 3] = [0, 1, 2].map(|i| (0..3).map(|j| rn[i][j] * f[j]).sum());
+        let want = to_ned(local);
+        for i in 0..3 {
+            assert!((ned[i] - want[i]).abs() < 1e-5, "{ned:?} {want:?}");
+        }
+        // to_body inverts R.
+        let back = to_body(euler_to_ned(e), ned);
+        for i in 0..3 {
+            assert!((back[i] - f[i]).abs() < 1e-5, "{back:?} {f:?}");
+        }
     }
 
     #[test]

@@ -1,7 +1,7 @@
 //! `mmuav-gateway`: the simulated MMUAV as a PX4-SITL-style MAVLink 2 vehicle.
 //!
 //! ```text
-//! mmuav-gateway sitl [--scenario FILE] [--speed X|max] [--gcs CONN] [--offboard CONN]
+//! mmuav-gateway sitl [--scenario FILE] [--sensors FILE] [--speed X|max] [--gcs CONN] [--offboard CONN]
 //!                    [--signing-key FILE] [--home LAT,LON,ALT] [--rate NAME=HZ]...
 //!                    [--tlog FILE]
 //! ```
@@ -23,6 +23,7 @@ use mmuav_gateway::sim_vehicle::{SimVehicle, DEFAULT_SCENARIO};
 use mmuav_gateway::streams::{Scheduler, Stream};
 use mmuav_gateway::tlog::Tlog;
 use mmuav_sim::scenario::Scenario;
+use mmuav_sim::sensors::{SensorModel, SensorsSpec};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -47,8 +48,14 @@ struct SitlArgs {
     /// Scenario TOML (default: the built-in on-the-ground scenario, scenarios/sitl.toml).
     #[arg(long)]
     scenario: Option<PathBuf>,
-    /// Controller: csmc, adaptive-t2, pt2fasmc, pt2fasmc-type1.
-    #[arg(long, default_value = "pt2fasmc")]
+    /// Sensors: a TOML file with a [sensors] section (host-sim/src/sensors/spec.rs; any other
+    /// section is ignored, so a scenario file serves) replacing the scenario's, e.g.
+    /// `[sensors.fix] source = "rtk_gnss"`, or `model = "true_state"` for the true state.
+    #[arg(long, value_name = "FILE")]
+    sensors: Option<PathBuf>,
+    /// Controller: csmc-dob (the default), csmc, csmc-paper, adaptive-t2, pt2fasmc,
+    /// pt2fasmc-type1, pt2fasmc-usd.
+    #[arg(long, default_value = "csmc-dob")]
     controller: String,
     /// Simulation speed: a factor of real time (0 < X <= 1000) or `max`.
     #[arg(long, default_value = "1")]
@@ -132,11 +139,17 @@ fn scheduler(rates: &[String]) -> Result<Scheduler, String> {
 }
 
 fn sitl(a: SitlArgs) -> Result<(), String> {
-    let scenario = match &a.scenario {
+    let mut scenario = match &a.scenario {
         Some(p) => Scenario::load(p).map_err(|e| format!("{}: {e}", p.display()))?,
         None => Scenario::from_toml_str(DEFAULT_SCENARIO)
             .map_err(|e| format!("built-in scenario: {e}"))?,
     };
+    if let Some(p) = &a.sensors {
+        let text =
+            std::fs::read_to_string(p).map_err(|e| format!("--sensors {}: {e}", p.display()))?;
+        scenario.sensors = SensorsSpec::from_toml_section(&text, scenario.timing.control_hz)
+            .map_err(|e| format!("--sensors {}: {e}", p.display()))?;
+    }
     let variant: Variant = a.controller.parse().map_err(|_| {
         let names: Vec<_> = Variant::ALL.iter().map(|v| v.name()).collect();
         format!(
@@ -189,8 +202,12 @@ fn sitl(a: SitlArgs) -> Result<(), String> {
             format!("{} (local {local})", l.spec())
         })
         .collect();
+    let sensors = match scenario.sensors.model {
+        SensorModel::TrueState => "true state".to_string(),
+        SensorModel::Real => format!("real ({:?} fixes, estimator)", scenario.sensors.fix.source),
+    };
     eprintln!(
-        "mmuav-gateway: {} on scenario `{}`, speed {}, signing {}, links: {}",
+        "mmuav-gateway: {} on scenario `{}`, sensors {sensors}, speed {}, signing {}, links: {}",
         variant.name(),
         scenario.name,
         a.speed,

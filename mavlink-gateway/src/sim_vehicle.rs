@@ -11,7 +11,11 @@
 //!   and its rotor monitor (`mmuav_core::fault::rotor_monitor`) must find the fault: its decision goes
 //!   out as a STATUSTEXT naming the rotor and the time (`Rotor 1 failed: detected t=12.031s`).
 //! - Parameters are the core's `PARAMS` table, read and written on the running controller.
-//! - The streams report the plant's true state (no estimator in the loop).
+//! - With `[sensors] model = "real"` the controller flies on the core's estimator
+//!   (`mmuav_core::estimation`, fed by `mmuav_sim::sensors`): the state streams (ATTITUDE,
+//!   LOCAL_POSITION_NED, ODOMETRY, ...) report that estimate, HIGHRES_IMU the simulated IMU and
+//!   HIL_STATE_QUATERNION the true state. With `true_state` every stream reports the true state
+//!   and HIGHRES_IMU a noise-free IMU computed from it (body rates, specific force).
 //! - Disarmed, the arm joints are braked (held where they were, zero rate): the simulator gives
 //!   a disarmed arm no torque, and an arm left to swing under gravity on the ground would whip
 //!   when the controller takes over at arming.
@@ -24,10 +28,19 @@ use mmuav_sim::scenario::Scenario;
 use mmuav_sim::sim::{HoldTarget, ReferenceSource, Simulation, HOLD_FILTER_WN};
 
 use crate::mission::reference::Leg;
-use crate::vehicle::{ParamInfo, RotorFailure, Target, Vehicle, VehicleError, VehicleState};
+use crate::vehicle::{
+    ImuReading, ParamInfo, RotorFailure, Target, TrueState, Vehicle, VehicleError, VehicleState,
+};
+use mmuav_sim::sensors::{body_rate, specific_force};
 
 /// The default scenario (`mavlink-gateway/scenarios/sitl.toml`, built in).
 pub const DEFAULT_SCENARIO: &str = include_str!("../scenarios/sitl.toml");
+
+/// The SITL's default controller. CHOICE: CSMC + observer, the controller README.md names for a
+/// real vehicle, and the one that flies the SITL's missions on the real sensors of the default
+/// scenario with every sensor seed tried (10 of 10; PT2FASMC 9 of 10, docs/mavlink.md, "The real
+/// vehicle").
+pub const DEFAULT_CONTROLLER: Variant = Variant::CsmcDob;
 
 /// Height below which (with a small vertical speed) the vehicle counts as on the ground, m.
 const GROUND_EPS: f64 = 0.02;
@@ -48,6 +61,8 @@ pub struct SimVehicle {
     tell_controller: bool,
     /// Joint angles the brakes hold while disarmed, rad.
     brake: [f64; 2],
+    /// True acceleration: the velocity's backward difference over the last step, m/s^2.
+    accel: [f64; 3],
 }
 
 impl SimVehicle {
@@ -72,6 +87,8 @@ impl SimVehicle {
             s.joint_rate = [0.0; 2];
             sim.set_plant_state(s);
             sim.set_armed(false);
+            // the estimator starts aligned on the vehicle where it really is (on the ground)
+            sim.align_estimator();
         }
         let target = Target {
             position: s.position.map(|v| v as f32),
@@ -96,6 +113,7 @@ impl SimVehicle {
             events_seen: 0,
             tell_controller,
             brake: s.joint,
+            accel: [0.0; 3],
         };
         v.apply_target();
         // The construction-time events (disarmed) are not news.
@@ -153,7 +171,11 @@ impl Vehicle for SimVehicle {
             }
             self.apply_target();
         }
+        let v0 = self.sim.plant().velocity;
         self.sim.step();
+        let v1 = self.sim.plant().velocity;
+        let dt = self.sim.dt();
+        self.accel = [0, 1, 2].map(|i| (v1[i] - v0[i]) / dt);
         if !self.sim.armed() {
             // Joint brakes: a disarmed arm gets no torque and would swing under gravity, then
             // whip when the controller takes over at arming. Hold it where it was disarmed.
@@ -172,15 +194,52 @@ impl Vehicle for SimVehicle {
         let s = self.sim.plant();
         let c = self.sim.last_command();
         let f32s = |a: [f64; 3]| a.map(|v| v as f32);
+        let truth = TrueState {
+            position: f32s(s.position),
+            velocity: f32s(s.velocity),
+            acceleration: f32s(self.accel),
+            attitude: f32s(s.attitude),
+            attitude_rate: f32s(s.attitude_rate),
+        };
+        let estimate = self
+            .sim
+            .last_record()
+            .estimate
+            .filter(|_| self.sim.has_estimator());
+        let imu = match self.sim.last_imu() {
+            Some(i) => Some(ImuReading {
+                gyro: i.gyro,
+                accel: i.accel,
+            }),
+            // no IMU model: a noise-free one from the true state
+            None if !self.sim.has_estimator() => Some(ImuReading {
+                gyro: f32s(body_rate(s)),
+                accel: f32s(specific_force(s, &self.accel, self.sim.plant_params().g)),
+            }),
+            None => None,
+        };
+        let (position, velocity, attitude, attitude_rate, joint) = match &estimate {
+            Some(m) => (m.position, m.velocity, m.attitude, m.attitude_rate, m.joint),
+            None => (
+                truth.position,
+                truth.velocity,
+                truth.attitude,
+                truth.attitude_rate,
+                s.joint.map(|v| v as f32),
+            ),
+        };
         VehicleState {
             time: self.sim.time(),
             armed: self.sim.armed(),
             on_ground: s.position[2] <= GROUND_EPS && s.velocity[2].abs() < 0.1,
-            position: f32s(s.position),
-            velocity: f32s(s.velocity),
-            attitude: f32s(s.attitude),
-            attitude_rate: f32s(s.attitude_rate),
-            joint: s.joint.map(|v| v as f32),
+            position,
+            velocity,
+            attitude,
+            attitude_rate,
+            joint,
+            estimated: estimate.is_some(),
+            truth,
+            imu,
             target: self.target,
             rotor_forces: c.rotor_forces,
             f_max: self.sim.plant_params().rotor_force_max as f32,
@@ -298,7 +357,7 @@ mod tests {
 
     fn vehicle() -> SimVehicle {
         let sc = Scenario::from_toml_str(DEFAULT_SCENARIO).expect("built-in scenario");
-        SimVehicle::new(&sc, Variant::Pt2fasmc, false, false).expect("simulation")
+        SimVehicle::new(&sc, DEFAULT_CONTROLLER, false, false).expect("simulation")
     }
 
     fn run(v: &mut SimVehicle, seconds: f64) {
@@ -327,8 +386,15 @@ mod tests {
         run(&mut v, 1.0);
         let st = v.state();
         assert!(!st.armed && st.on_ground, "{st:?}");
-        assert!(st.position[2].abs() < 1e-3);
+        assert!(st.truth.position[2].abs() < 1e-3, "{:?}", st.truth);
         assert_eq!(st.rotor_forces, [0.0; 6]);
+        // the estimate the streams carry: on the ground too, within 5 mm (motion capture, 1 mm)
+        assert!(st.estimated);
+        let e = (0..3)
+            .map(|i| (st.position[i] - st.truth.position[i]).powi(2))
+            .sum::<f32>()
+            .sqrt();
+        assert!(e < 0.005, "estimate {:?} truth {:?}", st.position, st.truth);
     }
 
     #[test]
@@ -349,13 +415,14 @@ mod tests {
         assert!(v.sim().diverged().is_none(), "{:?}", v.sim().diverged());
         let st = v.state();
         let err: f32 = st
+            .truth
             .position
             .iter()
             .zip([1.0, -0.5, 2.0])
             .map(|(a, b)| (a - b) * (a - b))
             .sum::<f32>()
             .sqrt();
-        assert!(err < 0.1, "position {:?}, error {err}", st.position);
+        assert!(err < 0.1, "position {:?}, error {err}", st.truth.position);
         assert!(!st.on_ground);
     }
 
@@ -378,7 +445,7 @@ mod tests {
         let mut worst = 0.0f32;
         for _ in 0..(10.0 / v.dt()) as usize {
             v.step();
-            let p = v.state().position;
+            let p = v.state().truth.position;
             let e = (0..3).map(|i| (p[i] - goal[i]).powi(2)).sum::<f32>().sqrt();
             worst = worst.max(e);
         }
@@ -405,7 +472,7 @@ mod tests {
     fn rotor_off_outcome() {
         for tell in [false, true] {
             let sc = Scenario::from_toml_str(DEFAULT_SCENARIO).unwrap();
-            let mut v = SimVehicle::new(&sc, Variant::Pt2fasmc, false, tell).unwrap();
+            let mut v = SimVehicle::new(&sc, DEFAULT_CONTROLLER, false, tell).unwrap();
             v.set_armed(true).unwrap();
             let goal = [1.0, 0.5, 2.0];
             v.set_target(Target {
@@ -421,12 +488,12 @@ mod tests {
                 v.step();
                 let st = v.state();
                 let e = (0..3)
-                    .map(|i| (st.position[i] - goal[i]).powi(2))
+                    .map(|i| (st.truth.position[i] - goal[i]).powi(2))
                     .sum::<f32>()
                     .sqrt();
                 worst = worst.max(e);
-                min_z = min_z.min(st.position[2]);
-                yaw_rate = yaw_rate.max(st.attitude_rate[2].abs());
+                min_z = min_z.min(st.truth.position[2]);
+                yaw_rate = yaw_rate.max(st.truth.attitude_rate[2].abs());
             }
             eprintln!(
                 "rotor 1 off, tell_controller={tell}: ran {:.2} s after the fault, halted: {:?}, \

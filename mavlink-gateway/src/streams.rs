@@ -34,11 +34,17 @@ pub enum Stream {
     ActuatorOutputStatus,
     /// MISSION_CURRENT (42), also sent when the current item changes.
     MissionCurrent,
+    /// HIGHRES_IMU (105): the IMU sample, FRD body frame.
+    HighresImu,
+    /// ODOMETRY (331): the state estimate (pose in LOCAL_NED, velocity in BODY_FRD).
+    Odometry,
+    /// HIL_STATE_QUATERNION (115): the simulator's true state.
+    HilStateQuaternion,
 }
 
 impl Stream {
     /// Every stream, in sending order.
-    pub const ALL: [Stream; 12] = [
+    pub const ALL: [Stream; 15] = [
         Stream::Heartbeat,
         Stream::SysStatus,
         Stream::Attitude,
@@ -51,6 +57,9 @@ impl Stream {
         Stream::NamedValueFloat,
         Stream::ActuatorOutputStatus,
         Stream::MissionCurrent,
+        Stream::HighresImu,
+        Stream::Odometry,
+        Stream::HilStateQuaternion,
     ];
 
     /// The MAVLink message id.
@@ -68,6 +77,9 @@ impl Stream {
             Self::NamedValueFloat => 251,
             Self::ActuatorOutputStatus => 375,
             Self::MissionCurrent => 42,
+            Self::HighresImu => 105,
+            Self::Odometry => 331,
+            Self::HilStateQuaternion => 115,
         }
     }
 
@@ -91,10 +103,18 @@ impl Stream {
             Self::NamedValueFloat => "named_value_float",
             Self::ActuatorOutputStatus => "actuator_output_status",
             Self::MissionCurrent => "mission_current",
+            Self::HighresImu => "highres_imu",
+            Self::Odometry => "odometry",
+            Self::HilStateQuaternion => "hil_state_quaternion",
         }
     }
 
-    /// Default rate, Hz, like PX4 SITL's GCS link.
+    /// Default rate, Hz, like PX4 SITL's GCS link. The streams of the real vehicle as PX4's
+    /// `Mavlink::configure_streams_to_default` (src/modules/mavlink/mavlink_main.cpp) sets them
+    /// on its onboard link (MAVLINK_MODE_ONBOARD, the SITL's port 14540) and on USB
+    /// (MAVLINK_MODE_CONFIG): HIGHRES_IMU 50 Hz, ODOMETRY 30 Hz. HIL_STATE_QUATERNION is off by
+    /// default in PX4 (`mavlink stream -s HIL_STATE_QUATERNION -r N` turns it on); CHOICE: 50 Hz
+    /// here, the rate of ATTITUDE, so that truth and estimate can be compared sample by sample.
     pub fn default_rate(self) -> f64 {
         match self {
             Self::Heartbeat | Self::SysStatus | Self::ExtendedSysState | Self::MissionCurrent => {
@@ -106,6 +126,8 @@ impl Stream {
             | Self::GlobalPositionInt => 50.0,
             Self::ServoOutputRaw | Self::ActuatorOutputStatus | Self::NamedValueFloat => 10.0,
             Self::HomePosition => 0.5,
+            Self::HighresImu | Self::HilStateQuaternion => 50.0,
+            Self::Odometry => 30.0,
         }
     }
 }

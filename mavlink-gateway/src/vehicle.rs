@@ -49,7 +49,36 @@ pub struct Target {
     pub joint: [f32; 2],
 }
 
+/// One IMU sample in the body frame of the simulator's model (1): x forward, y left, z along
+/// the thrust (up at hover). The gateway converts it to FRD on the wire.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ImuReading {
+    /// Angular rate `[p, q, r]`, rad/s.
+    pub gyro: [f32; 3],
+    /// Specific force, m/s^2 (`+g` on z at rest).
+    pub accel: [f32; 3],
+}
+
+/// What the plant really does (the simulator's truth), z-up inertial frame, SI.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TrueState {
+    /// Position `[x, y, z]`, m.
+    pub position: [f32; 3],
+    /// Velocity, m/s.
+    pub velocity: [f32; 3],
+    /// Acceleration, m/s^2 (kinematic, gravity not included).
+    pub acceleration: [f32; 3],
+    /// Euler angles `[phi, theta, psi]`, rad.
+    pub attitude: [f32; 3],
+    /// Euler-angle rates, rad/s.
+    pub attitude_rate: [f32; 3],
+}
+
 /// A snapshot of the vehicle, everything the streams carry.
+///
+/// `position`, `velocity`, `attitude`, `attitude_rate` and `joint` are what the vehicle knows
+/// of itself: its estimator's output when it has one (`estimated`), else the true state (the
+/// paper's setting). `truth` is always the true state.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct VehicleState {
     /// Simulation time, s.
@@ -68,6 +97,12 @@ pub struct VehicleState {
     pub attitude_rate: [f32; 3],
     /// Arm joint angles, rad.
     pub joint: [f32; 2],
+    /// Whether the fields above are an estimate (real sensors and the estimator in the loop).
+    pub estimated: bool,
+    /// The true state.
+    pub truth: TrueState,
+    /// The last IMU sample, if the vehicle has an IMU model.
+    pub imu: Option<ImuReading>,
     /// The current hold target.
     pub target: Target,
     /// Commanded rotor forces (the allocation of U1..U4), N.

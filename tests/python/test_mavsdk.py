@@ -62,10 +62,12 @@ def test_mavsdk_connects_reads_telemetry_and_arms(gateway):
         with lock:
             n, e, d = pv[-1]
             roll, pitch, _yaw = att[-1]
-        # On the ground at home, level.
+        # On the ground at home, level. The SITL streams its estimator's attitude (real
+        # sensors): level within the tilt error an accelerometer turn-on bias leaves (unobservable
+        # at rest; PX4 Gazebo iris 0.196 m/s^2 per axis = 1.14 deg of tilt per sigma), 4 sigma.
         assert all(math.isfinite(v) for v in (n, e, d, roll, pitch))
         assert abs(n) < 0.05 and abs(e) < 0.05 and abs(d) < 0.05, pv[-1]
-        assert abs(roll) < 1.0 and abs(pitch) < 1.0, att[-1]
+        assert abs(roll) < 4.6 and abs(pitch) < 4.6, att[-1]
         # The blocking getters agree.
         assert abs(telemetry.position_velocity_ned().position.down_m) < 0.05
         assert math.isfinite(telemetry.attitude_euler().roll_deg)

@@ -14,6 +14,9 @@ use crate::frames;
 use crate::streams::Stream;
 use crate::vehicle::{RotorFailure, Vehicle, VehicleState};
 
+/// Standard gravity g_0 (ISO 80000-3), m/s^2: 1 mG = g_0 / 1000.
+const STANDARD_GRAVITY: f32 = 9.80665;
+
 /// The gateway's own version, in AUTOPILOT_VERSION.
 const VERSION: (u32, u32, u32) = (0, 1, 0);
 
@@ -288,6 +291,95 @@ impl Gateway {
                 ));
             }
             Stream::MissionCurrent => self.push_mission_current(),
+            Stream::HighresImu => {
+                let Some(imu) = st.imu else { return };
+                use HighresImuUpdatedFlags as F;
+                let a = frames::body_to_frd(imu.accel);
+                let w = frames::body_to_frd(imu.gyro);
+                // no magnetometer, barometer or thermometer is modelled: their bits stay clear
+                let updated = F::HIGHRES_IMU_UPDATED_XACC
+                    | F::HIGHRES_IMU_UPDATED_YACC
+                    | F::HIGHRES_IMU_UPDATED_ZACC
+                    | F::HIGHRES_IMU_UPDATED_XGYRO
+                    | F::HIGHRES_IMU_UPDATED_YGYRO
+                    | F::HIGHRES_IMU_UPDATED_ZGYRO;
+                self.out.push(MavMessage::HIGHRES_IMU(HIGHRES_IMU_DATA {
+                    time_usec: us,
+                    xacc: a[0],
+                    yacc: a[1],
+                    zacc: a[2],
+                    xgyro: w[0],
+                    ygyro: w[1],
+                    zgyro: w[2],
+                    fields_updated: updated,
+                    id: 0,
+                    ..Default::default()
+                }));
+            }
+            Stream::Odometry => {
+                // As PX4's ODOMETRY stream: pose in LOCAL_NED, velocity rotated into BODY_FRD,
+                // body rates; covariances unknown (NaN first element).
+                let v_body = frames::to_body(att, vel);
+                let mut unknown = [0.0f32; 21];
+                unknown[0] = f32::NAN;
+                self.out.push(MavMessage::ODOMETRY(ODOMETRY_DATA {
+                    time_usec: us,
+                    x: pos[0],
+                    y: pos[1],
+                    z: pos[2],
+                    q: frames::quaternion(att),
+                    vx: v_body[0],
+                    vy: v_body[1],
+                    vz: v_body[2],
+                    rollspeed: p,
+                    pitchspeed: q,
+                    yawspeed: r,
+                    pose_covariance: unknown,
+                    velocity_covariance: unknown,
+                    frame_id: MavFrame::MAV_FRAME_LOCAL_NED,
+                    child_frame_id: MavFrame::MAV_FRAME_BODY_FRD,
+                    reset_counter: 0,
+                    estimator_type: MavEstimatorType::MAV_ESTIMATOR_TYPE_AUTOPILOT,
+                    quality: 0,
+                }));
+            }
+            Stream::HilStateQuaternion => {
+                let t = &st.truth;
+                let e = frames::euler_to_ned(t.attitude);
+                let [tp, tq, tr] = frames::body_rates(e, frames::euler_to_ned(t.attitude_rate));
+                let tpos = frames::to_ned(t.position);
+                let tvel = frames::to_ned(t.velocity);
+                let tacc = frames::to_ned(t.acceleration);
+                let (lat, lon, alt) = self.cfg.home.global(tpos);
+                let cms = |v: f32| (v * 100.0).round().clamp(-32767.0, 32767.0) as i16;
+                // common.xml: accelerations in mG (PX4 writes m/s^2 there unscaled); the local
+                // NED acceleration as PX4 streams it
+                let mg = |v: f32| {
+                    (v * 1000.0 / STANDARD_GRAVITY)
+                        .round()
+                        .clamp(-32767.0, 32767.0) as i16
+                };
+                self.out.push(MavMessage::HIL_STATE_QUATERNION(
+                    HIL_STATE_QUATERNION_DATA {
+                        time_usec: us,
+                        attitude_quaternion: frames::quaternion(e),
+                        rollspeed: tp,
+                        pitchspeed: tq,
+                        yawspeed: tr,
+                        lat,
+                        lon,
+                        alt,
+                        vx: cms(tvel[0]),
+                        vy: cms(tvel[1]),
+                        vz: cms(tvel[2]),
+                        ind_airspeed: 0,
+                        true_airspeed: 0,
+                        xacc: mg(tacc[0]),
+                        yacc: mg(tacc[1]),
+                        zacc: mg(tacc[2]),
+                    },
+                ));
+            }
             Stream::NamedValueFloat => {
                 for (name, value) in named_values(st) {
                     self.out

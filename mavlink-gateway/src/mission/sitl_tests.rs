@@ -98,7 +98,24 @@ fn fly(
     fault: Option<(f64, FailureType)>,
 ) -> (Flight, SimVehicle, Gateway) {
     let sc = Scenario::from_toml_str(DEFAULT_SCENARIO).expect("scenario");
-    let mut v = SimVehicle::new(&sc, Variant::Pt2fasmc, false, false).expect("sim");
+    fly_on(
+        &sc,
+        crate::sim_vehicle::DEFAULT_CONTROLLER,
+        items,
+        limit,
+        fault,
+    )
+}
+
+/// [`fly`] on scenario `sc` with controller `variant`.
+fn fly_on(
+    sc: &Scenario,
+    variant: Variant,
+    items: &[MISSION_ITEM_INT_DATA],
+    limit: f64,
+    fault: Option<(f64, FailureType)>,
+) -> (Flight, SimVehicle, Gateway) {
+    let mut v = SimVehicle::new(sc, variant, false, false).expect("sim");
     let mut gw = Gateway::new(Default::default());
     let mut l = Link {
         gcs: Codec::new(255, 190, None),
@@ -300,4 +317,32 @@ fn a_rotor_off_mid_mission_lands() {
     assert_eq!(f.halted, None);
     assert!(!st.armed && st.on_ground, "landed and disarmed: {st:?}");
     assert_eq!(gw.mode(), Mode::Hold);
+}
+
+/// The whole real vehicle (motion-capture sensors and the estimator, real actuators: rotor lag,
+/// arm lag, one period of delay; `scenarios/scenario2-mocap.toml`'s vehicle) flies the mission
+/// of [`the_closed_loop_flies_a_mission_and_lands`] with csmc-paper, the only variant that does
+/// today (docs/mavlink.md, "The real vehicle"): every item reached, landed within 0.5 m.
+#[test]
+fn csmc_paper_flies_the_mission_on_the_whole_real_vehicle() {
+    let text = DEFAULT_SCENARIO.replace("ideal = true", "ideal = false");
+    let sc = Scenario::from_toml_str(&text).expect("scenario");
+    assert!(!sc.actuators.ideal);
+    let items = [
+        item(0, MavCmd::MAV_CMD_NAV_TAKEOFF, 0.0, 0.0, 3.0, 0.0),
+        item(1, MavCmd::MAV_CMD_NAV_WAYPOINT, 8.0, 0.0, 3.0, 0.0),
+        item(2, MavCmd::MAV_CMD_NAV_WAYPOINT, 8.0, 6.0, 3.0, 2.0),
+        item(3, MavCmd::MAV_CMD_NAV_LAND, 8.0, 6.0, 0.0, 0.0),
+    ];
+    let (f, v, _) = fly_on(&sc, Variant::CsmcPaper, &items, 90.0, None);
+    let st = v.state();
+    eprintln!(
+        "csmc-paper, mocap + real actuators: {:.1} s, reached {:?}, worst tracking error {:.3} m, landed at {:?} (true)",
+        f.seconds, f.reached, f.worst_tracking, st.truth.position
+    );
+    assert_eq!(f.halted, None);
+    assert_eq!(f.reached, vec![0, 1, 2, 3], "{:?}", f.texts);
+    assert!(!st.armed && st.on_ground, "{st:?}");
+    let miss = (st.truth.position[0] - 8.0).hypot(st.truth.position[1] + 6.0);
+    assert!(miss < 0.5, "landed {miss} m from the landing point");
 }
