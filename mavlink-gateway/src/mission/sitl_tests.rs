@@ -346,3 +346,64 @@ fn csmc_paper_flies_the_mission_on_the_whole_real_vehicle() {
     let miss = (st.truth.position[0] - 8.0).hypot(st.truth.position[1] + 6.0);
     assert!(miss < 0.5, "landed {miss} m from the landing point");
 }
+
+/// The table of docs/mavlink.md, "The real vehicle": the mission of
+/// [`the_closed_loop_flies_a_mission_and_lands`] with sensor seeds 0..10, per fix source,
+/// actuators and controller (flew = no divergence, every item reached, disarmed within 0.5 m of
+/// the landing point, true position). Asserts the choice of the SITL's default: its controller
+/// flies its scenario with every seed. 18 s in the ci profile:
+/// `cargo test -p mmuav-gateway --profile ci measure_real_vehicle_missions -- --ignored --nocapture`
+#[test]
+#[ignore = "a measurement (18 s): docs/mavlink.md, The real vehicle"]
+fn measure_real_vehicle_missions() {
+    let items = [
+        item(0, MavCmd::MAV_CMD_NAV_TAKEOFF, 0.0, 0.0, 3.0, 0.0),
+        item(1, MavCmd::MAV_CMD_NAV_WAYPOINT, 8.0, 0.0, 3.0, 0.0),
+        item(2, MavCmd::MAV_CMD_NAV_WAYPOINT, 8.0, 6.0, 3.0, 2.0),
+        item(3, MavCmd::MAV_CMD_NAV_LAND, 8.0, 6.0, 0.0, 0.0),
+    ];
+    let mut default_flew = 0;
+    for src in ["mocap", "rtk_gnss"] {
+        for ideal in [true, false] {
+            for variant in [
+                Variant::CsmcDob,
+                Variant::Pt2fasmc,
+                Variant::CsmcPaper,
+                Variant::Csmc,
+                Variant::AdaptiveT2,
+            ] {
+                let (mut flew, mut worst, mut failed) = (0, 0.0f32, vec![]);
+                for seed in 0..10 {
+                    let text = DEFAULT_SCENARIO
+                        .replace("ideal = true", &format!("ideal = {ideal}"))
+                        .replace(
+                            "seed = 1",
+                            &format!("seed = {seed}\n[sensors.fix]\nsource = \"{src}\""),
+                        );
+                    let sc = Scenario::from_toml_str(&text).expect("scenario");
+                    let (f, v, _) = fly_on(&sc, variant, &items, 90.0, None);
+                    let st = v.state();
+                    let miss = (st.truth.position[0] - 8.0).hypot(st.truth.position[1] + 6.0);
+                    if f.halted.is_none() && f.reached == [0, 1, 2, 3] && !st.armed && miss < 0.5 {
+                        flew += 1;
+                        worst = worst.max(f.worst_tracking);
+                    } else {
+                        failed.push(f.halted.map_or(-1.0, |h| (h.0 * 10.0).round() / 10.0));
+                    }
+                }
+                eprintln!(
+                    "| {src} | {} | {} | {flew}/10 | {worst:.3} | {failed:?} |",
+                    if ideal { "ideal" } else { "real" },
+                    variant.name()
+                );
+                if src == "mocap" && ideal && variant == crate::sim_vehicle::DEFAULT_CONTROLLER {
+                    default_flew = flew;
+                }
+            }
+        }
+    }
+    assert_eq!(
+        default_flew, 10,
+        "the SITL's default controller on its default scenario"
+    );
+}
