@@ -116,7 +116,7 @@ impl Gateway {
         if arm && !st.armed && self.mode != Mode::Offboard {
             // Hold where we are (on the ground) until told otherwise.
             let t = Target {
-                position: st.position,
+                position: above_ground(st.position),
                 yaw: st.attitude[2],
                 joint: st.target.joint,
             };
@@ -252,7 +252,7 @@ impl Gateway {
         }
         let target = match mode {
             Mode::Hold => Some(Target {
-                position: st.position,
+                position: above_ground(st.position),
                 ..st.target
             }),
             Mode::Land => Some(Target {
@@ -269,6 +269,13 @@ impl Gateway {
         self.ack(h, cmd, MAV_RESULT_ACCEPTED);
         self.set_mode(mode);
     }
+}
+
+/// A position to hold "here": the vehicle's position with its height at least 0, the ground. An
+/// estimated height a few mm below the ground is the estimator's error, and a hold target below
+/// it would make every later target check (`Envelope::check`: altitude >= 0) refuse.
+fn above_ground(p: [f32; 3]) -> [f32; 3] {
+    [p[0], p[1], p[2].max(0.0)]
 }
 
 #[cfg(test)]
@@ -296,6 +303,20 @@ mod tests {
             .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED));
         assert_eq!(hb.autopilot, MavAutopilot::MAV_AUTOPILOT_PX4);
         assert_eq!(hb.mavtype, MavType::MAV_TYPE_HEXAROTOR);
+    }
+
+    /// regression: an estimated height 3 mm below the ground at arming became the hold target,
+    /// and every later joint command was then refused by the envelope (altitude < 0)
+    #[test]
+    fn arming_with_an_estimate_below_the_ground_holds_on_the_ground() {
+        let (mut gw, mut v, mut g) = (Gateway::new(Default::default()), mock(), Gcs::new(None));
+        v.st.position = [0.1, -0.2, -0.003];
+        let out = g.send(&mut gw, &mut v, long(ARM, [1.0, 0., 0., 0., 0., 0., 0.]));
+        assert_eq!(acks(&out), vec![(ARM, MavResult::MAV_RESULT_ACCEPTED)]);
+        assert_eq!(v.st.target.position, [0.1, -0.2, 0.0]);
+        let j = super::super::CMD_SET_JOINTS;
+        let out = g.send(&mut gw, &mut v, long(j, [0.3, -0.2, 0., 0., 0., 0., 0.]));
+        assert_eq!(acks(&out), vec![(j, MavResult::MAV_RESULT_ACCEPTED)]);
     }
 
     #[test]
