@@ -37,7 +37,7 @@ use mmuav_sim::sensors::{body_rate, specific_force};
 pub const DEFAULT_SCENARIO: &str = include_str!("../scenarios/sitl.toml");
 
 /// The SITL's default controller. CHOICE: CSMC + observer, the controller README.md names for a
-/// real vehicle, and the one that flies the SITL's missions on the real sensors of the default
+/// real vehicle, and one that flies the SITL's missions on the real sensors of the default
 /// scenario with every sensor seed tried (10 of 10; PT2FASMC 9 of 10, docs/mavlink.md, "The real
 /// vehicle").
 pub const DEFAULT_CONTROLLER: Variant = Variant::CsmcDob;

@@ -321,8 +321,9 @@ fn a_rotor_off_mid_mission_lands() {
 
 /// The whole real vehicle (motion-capture sensors and the estimator, real actuators: rotor lag,
 /// arm lag, one period of delay; `scenarios/scenario2-mocap.toml`'s vehicle) flies the mission
-/// of [`the_closed_loop_flies_a_mission_and_lands`] with csmc-paper, the only variant that does
-/// today (docs/mavlink.md, "The real vehicle"): every item reached, landed within 0.5 m.
+/// of [`the_closed_loop_flies_a_mission_and_lands`] with csmc-paper, one of the two variants
+/// that do with every sensor seed tried (with csmc; docs/mavlink.md, "The real vehicle"): every
+/// item reached, landed within 0.5 m.
 #[test]
 fn csmc_paper_flies_the_mission_on_the_whole_real_vehicle() {
     let text = DEFAULT_SCENARIO.replace("ideal = true", "ideal = false");
