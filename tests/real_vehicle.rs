@@ -5,6 +5,8 @@
 //! rule (after 5 s, |e_z| <= 0.3 m and horizontal error <= 1 m), and the actuators really act
 //! (the produced rotor forces are not the commanded ones). And on `scenario2-mocap.toml` (the real
 //! sensors and the estimator too): the estimate csmc-dob reads stays finite and follows the truth.
+//! With the estimator's output errors stated to the loop design (the file's `[noise]`, issue 18),
+//! csmc-dob and PT2FASMC fly the whole of `scenario2-mocap` and never lose track.
 //! And PT2FASMC with the controller's model of the stated actuators (issue 18,
 //! `mmuav_core::control::actuator_model`): it flies and tracks the real actuators with an
 //! increment energy of U1..U3 within 10x its ideal-vehicle figure (issue 18's target), where
@@ -52,10 +54,7 @@ fn csmc_dob_flies_scenario2_on_the_real_actuators() {
 
 /// Scenario 2 on the real vehicle with motion capture (`scenarios/scenario2-mocap.toml`: the real
 /// actuators above plus an IMU, 100 Hz / 5 ms / 1 mm fixes and 14-bit encoders into the core's
-/// estimator, whose estimate is what the controller reads). Issue 17 asks that csmc-dob fly it;
-/// it does not (it leaves the envelope at about 1 s, docs/results.md "Sensors and the estimator
-/// in the loop": the estimate follows the truth, the loop with the estimator's rate filters and
-/// the actuators' lags oscillates), so this asserts what holds instead: the estimator is in the
+/// estimator, whose estimate is what the controller reads): the estimator is in the
 /// loop, its estimate is finite at every step of the run, and while the vehicle is still
 /// near level (true tilt < 0.5 rad) it is within the motion-capture class of accuracy: position
 /// within 1 cm (10 sigma of the 1 mm fixes), heading within 0.02 rad (10 sigma of the 2 mrad
@@ -90,7 +89,7 @@ fn on_scenario2_mocap_the_estimate_that_csmc_dob_reads_follows_the_truth() {
         }
     }
     assert!(near_level > 500, "{near_level} steps near level");
-    // what csmc-dob does on it (printed, not asserted: making it fly is the next issue)
+    // whether it flies is csmc_dob_and_pt2fasmc_fly_scenario2_mocap's
     println!(
         "csmc-dob on scenario2-mocap: {} steps, diverged: {:?}",
         sim.steps(),
@@ -149,4 +148,22 @@ fn pt2fasmc_tracks_the_real_actuators_with_the_actuator_model() {
     println!(
         "pt2fasmc IE U1..U3: ideal {ie_ideal}, real actuators {ie}, without the model {ie_cmd}"
     );
+}
+
+/// Issue 17 asks that csmc-dob fly `scenario2-mocap`; issue 18 that PT2FASMC does too. With the
+/// controller's actuator model and the estimator's errors stated to the loop design (the file's
+/// `[noise]`: the open-loop estimator accuracy and the sensors' specifications), both fly the
+/// whole 45 s and never lose track by issue 18's rule (measured: max |e_z| after 5 s 0.10 m
+/// csmc-dob, 0.05 m PT2FASMC; docs/results.md).
+#[test]
+fn csmc_dob_and_pt2fasmc_fly_scenario2_mocap() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let sc = Scenario::load(root.join("scenarios/scenario2-mocap.toml")).unwrap();
+    assert!(sc.noise.velocity > 0.0, "the estimator's errors are stated");
+    for v in [Variant::CsmcDob, Variant::Pt2fasmc] {
+        let (d, lost, ie) = fly(&sc, v);
+        assert!(d.is_none(), "{v}: diverged: {d:?}");
+        assert_eq!(lost, None, "{v}: lost track at {lost:?} s");
+        println!("{v} on scenario2-mocap: flies, increment energy U1..U3 {ie}");
+    }
 }
