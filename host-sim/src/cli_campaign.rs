@@ -2,7 +2,7 @@
 //! arrays or Kubernetes Indexed Jobs (docs/cluster.md), and the merge of their shards.
 
 use mmuav_sim::campaign::output::{self, shard_name, shard_range};
-use mmuav_sim::campaign::run::{run_range, RangeOptions};
+use mmuav_sim::campaign::run::{run_range, run_range_with, RangeOptions};
 use mmuav_sim::campaign::spec::run_seed;
 use mmuav_sim::campaign::Meta;
 use mmuav_sim::campaign::{resolve_shard, Campaign};
@@ -37,6 +37,11 @@ pub struct CampaignArgs {
     /// Do not draw the plots.
     #[arg(long)]
     pub no_plots: bool,
+    /// Processor in the loop (`--pil`, `--pil-elf`): every run flown by the firmware under
+    /// QEMU, one QEMU per run and at most one per worker (--jobs) at a time; also writes
+    /// pil.csv (instructions per step, link counters, stack, wall time per run).
+    #[command(flatten)]
+    pub pil: crate::cli_sim::PilArgs,
 }
 
 /// Arguments of `mmuav-sim merge`.
@@ -90,8 +95,11 @@ pub fn campaign(a: CampaignArgs) -> Result<(), String> {
                     a.campaign.display()
                 )
             })?;
-        let t =
-            run_range(&c, i, i + 1, RangeOptions { progress: true }).map_err(|e| e.to_string())?;
+        let opts = RangeOptions {
+            progress: true,
+            pil: a.pil.options(),
+        };
+        let t = run_range(&c, i, i + 1, opts).map_err(|e| e.to_string())?;
         let sc = c.scenario(&c.spec.draw(i)).map_err(|e| e.to_string())?;
         let toml = toml::to_string(&sc).map_err(|e| format!("scenario of seed {seed}: {e}"))?;
         let meta = Meta {
@@ -150,10 +158,14 @@ pub fn campaign(a: CampaignArgs) -> Result<(), String> {
             out.display()
         ));
     }
-    let t =
-        run_range(&c, first, end, RangeOptions { progress: true }).map_err(|e| e.to_string())?;
+    let opts = RangeOptions {
+        progress: true,
+        pil: a.pil.options(),
+    };
+    let (t, pil_csv) = run_range_with(&c, first, end, opts).map_err(|e| e.to_string())?;
     let wall = start.elapsed().as_secs_f64();
-    output::write_dir(&out, &meta, &t, shard.is_none() && !a.no_plots, &[])?;
+    let extra: Vec<(&str, String)> = pil_csv.into_iter().map(|s| ("pil.csv", s)).collect();
+    output::write_dir(&out, &meta, &t, shard.is_none() && !a.no_plots, &extra)?;
     println!(
         "campaign {}: runs {first}..{end} of {} x {} controllers in {wall:.1} s wall on {} threads",
         c.spec.name,

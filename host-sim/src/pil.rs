@@ -91,6 +91,10 @@ pub struct PilOptions {
     /// reply; zero: none): it then answers the step with its last good command, flagged
     /// `pil_wire::OUT_TIMEOUT`, and counts the event.
     pub firmware_timeout: Duration,
+    /// QEMU's `-icount` option: `shift=0` (1 instruction = 1 ns of emulated time, what SysTick
+    /// counts) with QEMU's defaults otherwise (`sleep=on`: the emulated clock runs at wall-clock
+    /// speed while the firmware sleeps, which the firmware's timeout needs).
+    pub icount: String,
     /// Steps whose frames are not sent at all (the first time; a resend goes out): lost
     /// frames, for the test of the firmware's timeout.
     pub drop_steps: Vec<u64>,
@@ -118,6 +122,7 @@ impl Default for PilOptions {
             // emulated clock runs at wall-clock speed while the firmware waits.)
             firmware_timeout: Duration::from_secs(1),
             drop_steps: Vec::new(),
+            icount: "shift=0".into(),
         }
     }
 }
@@ -580,7 +585,8 @@ impl PilComputer {
             .args(["-cpu", "cortex-m4", "-machine", "mps2-an386"])
             .args(["-display", "none", "-monitor", "none", "-nodefaults"])
             .args(["-semihosting-config", "enable=on,target=native"])
-            .args(["-icount", "shift=0"])
+            .arg("-icount")
+            .arg(&opts.icount)
             .arg("-chardev")
             .arg(format!("socket,id=uart0,path={}", sock.display()))
             .args(["-serial", "chardev:uart0"])

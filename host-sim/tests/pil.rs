@@ -251,3 +251,96 @@ fn host_prev_forces(sc: &Scenario, v: Variant, step: u64) -> [f32; 6] {
         }
     }
 }
+
+#[test]
+#[ignore = "needs qemu-system-arm and the PIL firmware (cd benches/mcu && cargo build --release --bins); scripts/test-all.sh runs it"]
+fn campaign_pil_with_two_runs_equals_the_host_campaign() {
+    // `mmuav-sim campaign --pil --runs 2` (two workers, one QEMU per run) on a small campaign
+    // of 0.5 s runs with faults, noise and offsets: runs.csv byte for byte the host campaign's,
+    // and pil.csv one row per run and controller with the firmware's counts.
+    let bin = env!("CARGO_BIN_EXE_mmuav-sim");
+    let dir = std::env::temp_dir().join(format!("mmuav-pil-campaign-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let base = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/scenario2.toml");
+    let file = dir.join("small.toml");
+    std::fs::write(
+        &file,
+        format!(
+            r#"
+name = "pil-test"
+base = "{base}"
+seed = 11
+runs = 5
+duration_s = 0.5
+controllers = ["csmc", "pt2fasmc"]
+
+[actuator]
+count = [1, 2]
+onset_s = [0.1, 0.4]
+menu = [{{ kind = "loss_of_effectiveness", channels = ["U1", "U2", "U3", "U4"], magnitude = [0.5, 1.0] }}]
+
+[noise]
+scale = [0.5, 1.0]
+position = 0.001
+
+[initial]
+position = [[-0.2, 0.2], [-0.2, 0.2], [0.0, 0.0]]
+"#
+        ),
+    )
+    .unwrap();
+    let run = |out: &str, pil: bool| {
+        let mut c = std::process::Command::new(bin);
+        c.args([
+            "campaign",
+            file.to_str().unwrap(),
+            "--runs",
+            "2",
+            "--jobs",
+            "2",
+        ])
+        .arg("--out")
+        .arg(dir.join(out))
+        .arg("--no-plots");
+        if pil {
+            c.arg("--pil");
+        }
+        for k in [
+            "SLURM_ARRAY_TASK_ID",
+            "SLURM_ARRAY_TASK_COUNT",
+            "JOB_COMPLETION_INDEX",
+            "MMUAV_SHARDS",
+        ] {
+            c.env_remove(k);
+        }
+        let o = c.output().unwrap();
+        assert!(
+            o.status.success(),
+            "{}\n{}",
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr)
+        );
+    };
+    run("host", false);
+    run("pil", true);
+    let read = |p: std::path::PathBuf| {
+        std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+    };
+    assert_eq!(
+        read(dir.join("host/runs.csv")),
+        read(dir.join("pil/runs.csv"))
+    );
+    let pil = read(dir.join("pil/pil.csv"));
+    let rows: Vec<&str> = pil.lines().skip(1).collect();
+    assert_eq!(rows.len(), 4, "{pil}");
+    for r in rows {
+        let f: Vec<&str> = r.split(',').collect();
+        assert_eq!(f[3], "500", "{r}");
+        let max: u32 = f[6].parse().unwrap();
+        assert!(max > 1_000, "{r}");
+        assert_eq!(&f[9..12], ["0", "0", "0"], "{r}");
+    }
+    assert!(!dir.join("host/pil.csv").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -91,7 +91,45 @@ pub struct Outcome {
 
 /// Run one controller on one scenario to the end or to divergence.
 pub fn run_one(sc: &crate::scenario::Scenario, v: Variant) -> Result<Outcome, String> {
+    run_one_with(sc, v, None).map(|(o, _)| o)
+}
+
+/// What a PIL run of a campaign reports besides its figures (a row of `pil.csv`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PilOutcome {
+    /// Steps the firmware computed.
+    pub steps: u64,
+    /// min / median / max instructions per `Controller::step`.
+    pub instructions: [u32; 3],
+    /// The step with the most.
+    pub max_step: u64,
+    /// Max instructions per `Estimator::step` (real sensors; 0 without).
+    pub estimator_max: u32,
+    /// Frame errors, held steps, firmware timeouts.
+    pub link: [u32; 3],
+    /// Stack high-water mark of the flight, bytes (0: not measured).
+    pub stack_bytes: u32,
+    /// Wall time of the run, s.
+    pub wall_s: f64,
+}
+
+/// [`run_one`], with `pil`: the firmware under QEMU computes every command (one QEMU for this
+/// run, stopped by its pid when the run ends, also on error).
+pub fn run_one_with(
+    sc: &crate::scenario::Scenario,
+    v: Variant,
+    pil: Option<&crate::pil::PilOptions>,
+) -> Result<(Outcome, Option<PilOutcome>), String> {
+    let start = std::time::Instant::now();
     let mut sim = Simulation::new(sc, v).map_err(|e| e.to_string())?;
+    let fc = match pil {
+        Some(p) => {
+            let fc = crate::pil::PilComputer::start_for(&sim, p).map_err(|e| e.to_string())?;
+            sim.set_flight_computer(Box::new(fc.clone()));
+            Some(fc)
+        }
+        None => None,
+    };
     let mut acc = Accumulator::new(
         sc.dt(),
         sc.total_steps(),
@@ -111,14 +149,54 @@ pub fn run_one(sc: &crate::scenario::Scenario, v: Variant) -> Result<Outcome, St
     figures.push(s.j1);
     figures.push(s.j2);
     figures.extend(s.max_abs_error.to_array());
-    Ok(Outcome {
-        figures,
-        why: sim.diverged().map(str::to_string),
-        when_s: sim.time(),
-        steps: s.steps,
-        lost_track_s: watch.lost_at(),
-    })
+    let pil_out = match fc {
+        Some(fc) => {
+            if let Some(e) = fc.error() {
+                return Err(format!("PIL: {e}"));
+            }
+            let st = fc.finish().map_err(|e| format!("PIL: {e}"))?;
+            let mut sorted = st.instructions.clone();
+            sorted.sort_unstable();
+            let max_i = st
+                .instructions
+                .iter()
+                .enumerate()
+                .max_by(|a, b| a.1.cmp(b.1).then(b.0.cmp(&a.0)))
+                .map_or(0, |(i, _)| i);
+            Some(PilOutcome {
+                steps: u64::from(st.firmware_steps),
+                instructions: [
+                    sorted.first().copied().unwrap_or(0),
+                    sorted.get(sorted.len() / 2).copied().unwrap_or(0),
+                    sorted.last().copied().unwrap_or(0),
+                ],
+                max_step: st.instruction_steps.get(max_i).copied().unwrap_or(0),
+                estimator_max: st.estimator_instructions.iter().copied().max().unwrap_or(0),
+                link: [
+                    st.frame_errors,
+                    st.held_steps.len() as u32,
+                    st.firmware_timeouts,
+                ],
+                stack_bytes: st.stack_high_water_bytes.unwrap_or(0),
+                wall_s: start.elapsed().as_secs_f64(),
+            })
+        }
+        None => None,
+    };
+    Ok((
+        Outcome {
+            figures,
+            why: sim.diverged().map(str::to_string),
+            when_s: sim.time(),
+            steps: s.steps,
+            lost_track_s: watch.lost_at(),
+        },
+        pil_out,
+    ))
 }
+
+/// The header of `pil.csv` (`campaign --pil`).
+pub const PIL_HEADER: &str = "run,seed,controller,steps,instructions_min,instructions_median,instructions_max,max_step,estimator_max,frame_errors,held,timeouts,stack_bytes,wall_s";
 
 fn num(v: f64) -> String {
     // Rust's shortest round-trip form: the CSV reads back to the same bits.
@@ -179,10 +257,13 @@ pub fn row(c: &Campaign, d: &Draw, v: Variant, o: &Outcome) -> Vec<String> {
 const CHUNK: u64 = 256;
 
 /// Options of [`run_range`].
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Default)]
 pub struct RangeOptions {
     /// Draw a progress bar with ETA on stderr when it is a terminal.
     pub progress: bool,
+    /// Processor in the loop: every run flown by the PIL firmware, one QEMU per run (so at
+    /// most one per worker thread at a time).
+    pub pil: Option<crate::pil::PilOptions>,
 }
 
 /// Run runs `first..end` of a campaign, every controller on each draw, in parallel (rayon's
@@ -194,6 +275,18 @@ pub fn run_range(
     end: u64,
     opts: RangeOptions,
 ) -> Result<Table, CampaignError> {
+    run_range_with(c, first, end, opts).map(|(t, _)| t)
+}
+
+/// [`run_range`], and with [`RangeOptions::pil`] the text of `pil.csv` ([`PIL_HEADER`], one
+/// row per run and controller, in the order of the table's rows).
+pub fn run_range_with(
+    c: &Campaign,
+    first: u64,
+    end: u64,
+    opts: RangeOptions,
+) -> Result<(Table, Option<String>), CampaignError> {
+    let mut pil_csv = opts.pil.as_ref().map(|_| format!("{PIL_HEADER}\n"));
     let total = (end - first) * c.controllers.len() as u64;
     let bar = if opts.progress && std::io::stderr().is_terminal() {
         let b = indicatif::ProgressBar::new(total);
@@ -222,10 +315,10 @@ pub fn run_range(
         let jobs: Vec<(usize, Variant)> = (0..draws.len())
             .flat_map(|i| c.controllers.iter().map(move |&v| (i, v)))
             .collect();
-        let outcomes: Vec<Result<Outcome, String>> = jobs
+        let outcomes: Vec<Result<(Outcome, Option<PilOutcome>), String>> = jobs
             .par_iter()
             .map(|&(i, v)| {
-                let o = run_one(&scenarios[i], v);
+                let o = run_one_with(&scenarios[i], v, opts.pil.as_ref());
                 bar.inc(1);
                 o
             })
@@ -239,15 +332,40 @@ pub fn run_range(
                     v.name()
                 ))
             })?;
+            let (o, p) = o;
+            if let (Some(csv), Some(p)) = (pil_csv.as_mut(), p) {
+                use std::fmt::Write;
+                let _ = writeln!(
+                    csv,
+                    "{},{},{},{},{},{},{},{},{},{},{},{},{},{:.3}",
+                    draws[i].run,
+                    draws[i].seed,
+                    v.name(),
+                    p.steps,
+                    p.instructions[0],
+                    p.instructions[1],
+                    p.instructions[2],
+                    p.max_step,
+                    p.estimator_max,
+                    p.link[0],
+                    p.link[1],
+                    p.link[2],
+                    p.stack_bytes,
+                    p.wall_s
+                );
+            }
             rows.push(row(c, &draws[i], v, &o));
         }
         start = stop;
     }
     bar.finish_and_clear();
-    Ok(Table {
-        header: header(c),
-        rows,
-    })
+    Ok((
+        Table {
+            header: header(c),
+            rows,
+        },
+        pil_csv,
+    ))
 }
 
 /// Percentiles of one figure (nearest rank).
