@@ -25,7 +25,12 @@ fn scenario(name: &str) -> Scenario {
 
 /// Runs the cases on parallel threads (the machine's cores), in order.
 fn run_all(cases: &[Case]) -> Vec<CaseResult> {
-    let base = scenario("rotor-out.toml");
+    run_all_on("rotor-out.toml", cases)
+}
+
+/// [`run_all`] on another rotor-loss file.
+fn run_all_on(file: &str, cases: &[Case]) -> Vec<CaseResult> {
+    let base = scenario(file);
     std::thread::scope(|s| {
         let handles: Vec<_> = cases
             .iter()
@@ -120,16 +125,52 @@ fn infeasible_hover_is_flagged_and_descends_level() {
 /// are not a rotor loss.
 #[test]
 fn scenario2_raises_no_rotor_alarm() {
-    let sc = scenario("scenario2.toml");
-    let mut sim = Simulation::new(&sc, Variant::Pt2fasmc).unwrap();
+    no_rotor_alarm("scenario2.toml", Variant::Pt2fasmc);
+}
+
+fn no_rotor_alarm(file: &str, variant: Variant) {
+    let sc = scenario(file);
+    let mut sim = Simulation::new(&sc, variant).unwrap();
     while !sim.finished() && sim.diverged().is_none() {
         let r = sim.step();
         assert!(
             !r.command.status.contains(Status::ROTOR_FAULT_DETECTED),
-            "false alarm at {} s",
+            "{file} {variant:?}: false alarm at {} s",
             r.t
         );
     }
-    assert!(sim.diverged().is_none());
+    assert!(sim.diverged().is_none(), "{file} {variant:?}");
     assert!(!sim.events().iter().any(|e| e.kind == "rotor_detected"));
+}
+
+/// The real vehicle (issue 18, "fault tolerance kept on the real vehicle"): rotor lag and delay,
+/// the IMU, motion capture and encoders into the estimator (`scenarios/rotor-out-mocap.toml`).
+/// CSMC + observer, the controller README says to fly there, detects each rotor off from the
+/// estimate within 100 ms and holds the issue's bounds. (PT2FASMC does not hover this file: a
+/// finding in docs/results.md, "Rotor loss", not asserted here.)
+#[test]
+fn csmc_dob_detects_and_survives_each_rotor_off_on_the_real_vehicle() {
+    let cases: Vec<Case> = (1..=6)
+        .map(|r| Case {
+            variant: Variant::CsmcDob,
+            ..off(r, Knowledge::Detected)
+        })
+        .collect();
+    for r in run_all_on("rotor-out-mocap.toml", &cases) {
+        check_survived(&r);
+        let (rotor, after) = r.detected.unwrap_or_else(|| panic!("not detected: {r:?}"));
+        assert_eq!(rotor, r.rotor, "{r:?}");
+        assert!(
+            after > 0.0 && after <= 0.1,
+            "detection {after} s after the fault"
+        );
+    }
+}
+
+/// Table 1's faults of Scenario 2 on the real vehicle, read through the estimator, are not a
+/// rotor loss either, for the controllers that fly the file.
+#[test]
+fn scenario2_mocap_raises_no_rotor_alarm() {
+    no_rotor_alarm("scenario2-mocap.toml", Variant::CsmcDob);
+    no_rotor_alarm("scenario2-mocap.toml", Variant::Pt2fasmc);
 }
