@@ -96,6 +96,7 @@ if [ -f benches/mcu/Cargo.toml ]; then
     (cd benches/mcu && cargo build --release --bins && cargo run --release)
     step "Processor in the loop: the PIL firmware under QEMU flies Scenario 2 (host-sim/tests/pil.rs, #[ignore]d without QEMU)"
     cargo test -p mmuav-sim --profile ci --test pil -- --ignored
+    cargo test -p mmuav-gateway --profile ci --test pil_sitl -- --ignored
 fi
 
 step "all tests passed"

@@ -97,6 +97,15 @@ struct SitlArgs {
     /// Stop after this much simulated time, s (default: run until Ctrl-C / SIGTERM).
     #[arg(long)]
     duration: Option<f64>,
+    /// Processor in the loop: the PIL firmware under qemu-system-arm (mps2-an386, Cortex-M4F)
+    /// computes every command (and, with real sensors, runs the estimator) over its emulated
+    /// UART. The controller's parameters are fixed when it starts (PARAM_SET is refused). Build
+    /// the firmware first: `cd benches/mcu && cargo build --release --bins`.
+    #[arg(long)]
+    pil: bool,
+    /// The PIL firmware ELF (default: benches/mcu/target/thumbv7em-none-eabihf/release/pil).
+    #[arg(long, requires = "pil")]
+    pil_elf: Option<PathBuf>,
 }
 
 fn main() -> ExitCode {
@@ -187,6 +196,15 @@ fn sitl(a: SitlArgs) -> Result<(), String> {
         links.push(Link::open(spec).map_err(|e| format!("{what}: {e}"))?);
     }
     let mut vehicle = SimVehicle::new(&scenario, variant, a.airborne, a.tell_controller)?;
+    let pil = if a.pil {
+        let mut o = mmuav_sim::pil::PilOptions::default();
+        if let Some(e) = &a.pil_elf {
+            o.elf = e.clone();
+        }
+        Some(vehicle.start_pil(&o)?)
+    } else {
+        None
+    };
     let mut gw = Gateway::new(cfg);
 
     let stop = Arc::new(AtomicBool::new(false));
@@ -241,6 +259,18 @@ fn sitl(a: SitlArgs) -> Result<(), String> {
         links.iter().map(|l| l.send_errors).sum::<u64>()
     );
     eprintln!("mmuav-gateway: counters {c:?}");
+    if let Some(fc) = pil {
+        let st = fc.finish().map_err(|e| format!("PIL: {e}"))?;
+        let max = st.instructions.iter().copied().max().unwrap_or(0);
+        eprintln!(
+            "mmuav-gateway: PIL: {} steps computed by the firmware (max {max} instructions), real-time factor {:.3}, frame errors {}, held {}, timeouts {}",
+            st.firmware_steps,
+            report.sim_time / report.wall_time.max(1e-9),
+            st.frame_errors,
+            st.held_steps.len(),
+            st.firmware_timeouts
+        );
+    }
     if let (Some(log), Some(p)) = (tlog, &a.tlog) {
         let n = log.finish().map_err(|e| format!("--tlog: {e}"))?;
         eprintln!("mmuav-gateway: wrote {n} frames to {}", p.display());

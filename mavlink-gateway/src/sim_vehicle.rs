@@ -63,6 +63,8 @@ pub struct SimVehicle {
     brake: [f64; 2],
     /// True acceleration: the velocity's backward difference over the last step, m/s^2.
     accel: [f64; 3],
+    /// Processor in the loop: the firmware computing the commands ([`SimVehicle::start_pil`]).
+    pil: bool,
 }
 
 impl SimVehicle {
@@ -114,6 +116,7 @@ impl SimVehicle {
             tell_controller,
             brake: s.joint,
             accel: [0.0; 3],
+            pil: false,
         };
         v.apply_target();
         // The construction-time events (disarmed) are not news.
@@ -124,6 +127,20 @@ impl SimVehicle {
     /// The simulation.
     pub fn sim(&self) -> &Simulation {
         &self.sim
+    }
+
+    /// Hands the control loop to the PIL firmware under QEMU (its controller, and with real
+    /// sensors its estimator, set up from the simulation's as they are now); the handle ends
+    /// the run ([`mmuav_sim::pil::PilComputer::finish`]).
+    pub fn start_pil(
+        &mut self,
+        opts: &mmuav_sim::pil::PilOptions,
+    ) -> Result<mmuav_sim::pil::PilComputer, String> {
+        let fc = mmuav_sim::pil::PilComputer::start_for(&self.sim, opts)
+            .map_err(|e| format!("--pil: {e}"))?;
+        self.sim.set_flight_computer(Box::new(fc.clone()));
+        self.pil = true;
+        Ok(fc)
     }
 
     fn apply_target(&mut self) {
@@ -309,6 +326,11 @@ impl Vehicle for SimVehicle {
     }
 
     fn set_param(&mut self, name: &str, value: f32) -> Result<(), VehicleError> {
+        if self.pil {
+            return Err(VehicleError(format!(
+                "{name}: the PIL firmware's parameters are fixed at start"
+            )));
+        }
         self.sim
             .controller_mut()
             .set_param(name, value)
