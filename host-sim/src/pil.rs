@@ -175,6 +175,14 @@ pub struct PilStats {
     pub stack_painted_bytes: u32,
     /// SysTick calibration: ticks over the 4 000-nop block, instructions per tick, overhead ticks.
     pub calibration: [u32; 3],
+    /// Wall time of the steps' exchanges, summed, s: from writing a step's frames to the first
+    /// complete reply frame (QEMU delivering the bytes to the firmware, the firmware's work,
+    /// the first reply frame's bytes back), and from there to the last (the rest of the reply).
+    pub wall_to_first_reply_s: f64,
+    /// See [`PilStats::wall_to_first_reply_s`].
+    pub wall_reply_rest_s: f64,
+    /// Bytes of step frames written (the first sends; resends not counted).
+    pub step_bytes_out: u64,
 }
 
 /// The firmware as a [`FlightComputer`] (a handle: clones share the link and its statistics).
@@ -465,15 +473,22 @@ impl Link {
                 self.stats.frames_corrupted += 1;
             }
         }
+        let sent = Instant::now();
+        let mut first: Option<Instant> = None;
         if self.opts.drop_steps.contains(&k) {
             self.stats.frames_dropped += 1;
         } else {
             self.stream.write_all(&out).map_err(io)?;
+            self.stats.step_bytes_out += out.len() as u64;
         }
         let mut sends = 0;
         let mut hil: Option<HIL_ACTUATOR_CONTROLS_DATA> = None;
         loop {
-            match self.recv(self.opts.reply_timeout)? {
+            let reply = self.recv(self.opts.reply_timeout)?;
+            if reply.is_some() && first.is_none() {
+                first = Some(Instant::now());
+            }
+            match reply {
                 Some(Reply::Hil(h)) => hil = Some(h),
                 Some(Reply::Array(a)) if a.kind == wire::ID_OUT => {
                     let Some(h) = hil.take() else {
@@ -527,6 +542,9 @@ impl Link {
                         self.stats.instruction_steps.push(k);
                         self.stats.statuses.push(cmd.status.0);
                     }
+                    let f = first.unwrap_or(sent);
+                    self.stats.wall_to_first_reply_s += (f - sent).as_secs_f64();
+                    self.stats.wall_reply_rest_s += f.elapsed().as_secs_f64();
                     return Ok((cmd, rep));
                 }
                 Some(Reply::Array(_)) => self.stats.stale_replies += 1,
