@@ -5,9 +5,11 @@
 //! generator seeded with that seed alone, in a fixed order ([`CampaignSpec::draw`]), so a run is
 //! reproduced from the file and its seed without the other runs.
 
+use crate::actuators::ActuatorSpec;
 use crate::faults::{ActuatorFault, Channel, FaultKind, RotorFault};
 use crate::plant::PARAMETER_NAMES;
 use crate::scenario::{ParameterChange, RotorFaultSpec, Scenario, ScenarioError};
+use crate::sensors::{SensorModel, SensorsSpec};
 use mmuav_core::controller::Variant;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -83,6 +85,15 @@ pub struct CampaignSpec {
     /// Offsets added to the base scenario's initial state.
     #[serde(default)]
     pub initial: Option<InitialDraws>,
+    /// The actuators of every run (`crate::actuators`, the scenario file's `[actuators]`).
+    /// Present: the base scenario's are replaced.
+    #[serde(default)]
+    pub actuators: Option<ActuatorSpec>,
+    /// The sensors of every run (`crate::sensors::spec`, the scenario file's `[sensors]`).
+    /// Present: the base scenario's are replaced. With real sensors (from the base or here) the
+    /// sensors' seed of a run is its run seed, as the noise seed is.
+    #[serde(default)]
+    pub sensors: Option<SensorsSpec>,
 }
 
 /// Actuator faults: `count` faults on distinct channels, each from the `menu` by weight.
@@ -666,6 +677,17 @@ impl Campaign {
             base.validate()
                 .map_err(|e| named(CampaignError::Invalid(format!("duration_s: {e}"))))?;
         }
+        if let Some(a) = spec.actuators {
+            base.actuators = a;
+        }
+        if let Some(sn) = &spec.sensors {
+            base.sensors = sn.clone();
+        }
+        if spec.actuators.is_some() || spec.sensors.is_some() {
+            // the error names the key (`actuators.arm_tau_s: ...`, `sensors.fix.latency_s: ...`)
+            base.validate()
+                .map_err(|e| named(CampaignError::Invalid(e.to_string())))?;
+        }
         let controllers = if spec.controllers.is_empty() {
             Variant::ALL.to_vec()
         } else {
@@ -755,6 +777,9 @@ impl Campaign {
             s.noise.attitude_rate = n.attitude_rate * k;
             s.noise.joint = n.joint * k;
             s.noise.joint_rate = n.joint_rate * k;
+        }
+        if s.sensors.model == SensorModel::Real {
+            s.sensors.seed = d.seed;
         }
         for k in 0..3 {
             s.initial.position[k] += d.initial_offset[k];
