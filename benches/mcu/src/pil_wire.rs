@@ -255,15 +255,21 @@ pub struct StepIn {
 }
 
 /// `PIL_IN` of one step.
+///
+/// Words: `dt`, flags, the measurement, the reference, then the effectiveness, zero unless
+/// [`IN_EFFECTIVENESS`] is set: last, so MAVLink 2's truncation of trailing zero bytes drops
+/// its 24 bytes from the usual frame (each byte in costs a trip through QEMU's main loop).
 pub fn step_in(s: &StepIn) -> V2_EXTENSION_DATA {
     let mut w = [0.0f32; IN_WORDS];
     w[0] = s.dt;
-    w[1..1 + MEASUREMENT_WORDS].copy_from_slice(&measurement_words(&s.measurement));
-    let r0 = 1 + MEASUREMENT_WORDS;
+    w[1] = int(s.flags);
+    w[2..2 + MEASUREMENT_WORDS].copy_from_slice(&measurement_words(&s.measurement));
+    let r0 = 2 + MEASUREMENT_WORDS;
     w[r0..r0 + REFERENCE_WORDS].copy_from_slice(&reference_words(&s.reference));
     let e0 = r0 + REFERENCE_WORDS;
-    w[e0..e0 + 6].copy_from_slice(&s.effectiveness);
-    w[e0 + 6] = int(s.flags);
+    if s.flags & IN_EFFECTIVENESS != 0 {
+        w[e0..e0 + 6].copy_from_slice(&s.effectiveness);
+    }
     frame(ID_IN, s.step, &w)
 }
 
@@ -273,9 +279,10 @@ pub fn parse_step_in(m: &Frame) -> Option<StepIn> {
         return None;
     }
     let w = &m.data;
+    let flags = as_int(*w.get(1)?)?;
     let mut mw = [0.0; MEASUREMENT_WORDS];
-    mw.copy_from_slice(w.get(1..1 + MEASUREMENT_WORDS)?);
-    let r0 = 1 + MEASUREMENT_WORDS;
+    mw.copy_from_slice(w.get(2..2 + MEASUREMENT_WORDS)?);
+    let r0 = 2 + MEASUREMENT_WORDS;
     let mut rw = [0.0; REFERENCE_WORDS];
     rw.copy_from_slice(w.get(r0..r0 + REFERENCE_WORDS)?);
     let e0 = r0 + REFERENCE_WORDS;
@@ -287,7 +294,7 @@ pub fn parse_step_in(m: &Frame) -> Option<StepIn> {
         measurement: measurement_from_words(&mw),
         reference: reference_from_words(&rw),
         effectiveness: e,
-        flags: as_int(*w.get(e0 + 6)?)?,
+        flags,
     })
 }
 
@@ -609,11 +616,14 @@ pub const SENS_WORDS: usize = 1 + REFERENCE_WORDS + 6 + 1 + 5 + 2;
 pub fn sens_in(s: &SensIn) -> V2_EXTENSION_DATA {
     let mut w = [0.0f32; SENS_WORDS];
     w[0] = s.dt;
-    w[1..1 + REFERENCE_WORDS].copy_from_slice(&reference_words(&s.reference));
-    let e0 = 1 + REFERENCE_WORDS;
-    w[e0..e0 + 6].copy_from_slice(&s.effectiveness);
+    w[2..2 + REFERENCE_WORDS].copy_from_slice(&reference_words(&s.reference));
     let mut flags = s.flags & (IN_RESET | IN_EFFECTIVENESS | IN_ARMED);
-    let f0 = e0 + 7;
+    let f0 = 2 + REFERENCE_WORDS;
+    // The effectiveness last, zero unless told (truncated off the wire, as in `step_in`).
+    let e0 = f0 + 7;
+    if flags & IN_EFFECTIVENESS != 0 {
+        w[e0..e0 + 6].copy_from_slice(&s.effectiveness);
+    }
     if let Some(f) = s.fix {
         flags |= IN_FIX;
         w[f0..f0 + 3].copy_from_slice(&f.position);
@@ -627,7 +637,7 @@ pub fn sens_in(s: &SensIn) -> V2_EXTENSION_DATA {
         flags |= IN_ENCODERS;
         w[f0 + 5..f0 + 7].copy_from_slice(&e.joint);
     }
-    w[e0 + 6] = int(flags);
+    w[1] = int(flags);
     frame(ID_SENS, s.step, &w)
 }
 
@@ -638,12 +648,12 @@ pub fn parse_sens_in(m: &Frame) -> Option<SensIn> {
     }
     let w = m.data.get(..SENS_WORDS)?;
     let mut rw = [0.0; REFERENCE_WORDS];
-    rw.copy_from_slice(w.get(1..1 + REFERENCE_WORDS)?);
-    let e0 = 1 + REFERENCE_WORDS;
+    rw.copy_from_slice(w.get(2..2 + REFERENCE_WORDS)?);
+    let flags = as_int(*w.get(1)?)?;
+    let f0 = 2 + REFERENCE_WORDS;
+    let e0 = f0 + 7;
     let mut e = [0.0; 6];
     e.copy_from_slice(w.get(e0..e0 + 6)?);
-    let flags = as_int(*w.get(e0 + 6)?)?;
-    let f0 = e0 + 7;
     let fix = (flags & IN_FIX != 0).then(|| PositionFix {
         position: [w[f0], w[f0 + 1], w[f0 + 2]],
         yaw: (flags & IN_YAW != 0).then_some(w[f0 + 3]),
