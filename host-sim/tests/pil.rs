@@ -202,14 +202,16 @@ fn pil_with_real_sensors_runs_the_estimator_on_the_firmware_and_equals_the_host_
 #[test]
 #[ignore = "needs qemu-system-arm and the PIL firmware (cd benches/mcu && cargo build --release --bins); scripts/test-all.sh runs it"]
 fn missing_frames_trip_the_firmware_timeout_which_holds_the_last_command() {
-    // Three step frames are never sent. The firmware's timeout (50 ms of emulated time, which
+    // Three step frames are never sent. The firmware's timeout (250 ms of emulated time, which
     // runs at wall-clock speed while it waits) answers each with its last good command, flagged
-    // and counted, long before the host's 2 s resend: no resend, the vehicle keeps flying.
+    // and counted, long before the host's 2 s resend: no resend, the vehicle keeps flying. 250 ms
+    // is about 40 steps' exchange (~6 ms each): a busy machine (the other PIL tests' QEMUs run
+    // beside this one) does not stall a step that long, so only the dropped frames time out.
     let sc = scenario2(1.0);
     let v = Variant::Pt2fasmc;
     let mut sim = Simulation::new(&sc, v).unwrap();
     let opts = PilOptions {
-        firmware_timeout: Duration::from_millis(50),
+        firmware_timeout: Duration::from_millis(250),
         drop_steps: vec![200, 400, 600],
         ..PilOptions::default()
     };
