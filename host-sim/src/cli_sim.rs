@@ -132,6 +132,16 @@ pub fn run(a: RunArgs) -> Result<(), String> {
     if a.tlog {
         write_tlog(&a.out.join(a.controller.name()))?;
     }
+    if sc.sensors.model == mmuav_sim::sensors::SensorModel::Real {
+        // the estimator was in the loop: truth against estimate (plots/estimation.png)
+        let files = mmuav_sim::plots::draw_estimation(&a.out).map_err(|e| format!("plots: {e}"))?;
+        for f in files
+            .iter()
+            .filter(|f| f.extension().is_some_and(|e| e == "png"))
+        {
+            println!("drew {}", f.display());
+        }
+    }
     println!("wrote {}", a.out.display());
     Ok(())
 }

@@ -230,6 +230,17 @@ pub(super) fn build_markers(runs: &[Run]) -> (Vec<Marker>, Vec<String>) {
 /// Draws every figure of the run in `run_dir` into `run_dir/plots/` (PNG and SVG) and returns
 /// the paths written.
 pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
+    draw(run_dir, false)
+}
+
+/// Draws only the truth-against-estimate figure (`plots/estimation.{png,svg}`) of the run in
+/// `run_dir`, when every run had the estimator in the loop (else nothing); `mmuav-sim run` calls
+/// it.
+pub fn draw_estimation(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
+    draw(run_dir, true)
+}
+
+fn draw(run_dir: &Path, only_estimation: bool) -> Result<Vec<PathBuf>, PlotError> {
     register_fonts()?;
     let runs = read_runs(run_dir)?;
     let summary_path = run_dir.join("summary.json");
@@ -444,7 +455,7 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
             Kind::Plain,
         ),
     ];
-    for (offset, stem, what, panels, cols, kind) in specs {
+    for (offset, stem, what, panels, cols, kind) in specs.into_iter().filter(|_| !only_estimation) {
         let (stem, fig) = ctx.name(offset, stem);
         let extra = match kind {
             Kind::Disturbance => truth(),
@@ -461,7 +472,7 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
     let rotor_fault = runs
         .iter()
         .any(|r| r.events.iter().any(|e| e.kind == "rotor_fault"));
-    if ctx.scenario.is_none() && rotor_fault {
+    if ctx.scenario.is_none() && rotor_fault && !only_estimation {
         let panels: Vec<PanelSpec> = vec![
             ("roll rate", "φ̇ (rad/s)", "phi_dot", None),
             ("pitch rate", "θ̇ (rad/s)", "theta_dot", None),
@@ -472,6 +483,51 @@ pub fn draw_all(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
             time_figure(&ctx, header, &panels, 1, false),
             "body_rates".into(),
         )?;
+    }
+
+    // Not a paper figure: truth against estimate, drawn when the estimator was in the loop
+    // (issue 17): the estimate solid, the true state dashed in the run's colour; the errors as
+    // summary.json's "estimation" block scores them.
+    if !runs.is_empty() && runs.iter().all(Run::has_estimate) {
+        let panels: Vec<PanelSpec> = vec![
+            (
+                "tilt (estimate; true dashed)",
+                "tilt (rad)",
+                "est_tilt",
+                Some("true_tilt"),
+            ),
+            ("tilt error", "rad", "err_tilt", None),
+            (
+                "yaw ψ (estimate; true dashed)",
+                "ψ (rad)",
+                "est_psi",
+                Some("psi"),
+            ),
+            ("yaw error |Δψ|", "rad", "err_yaw", None),
+            ("x (estimate; true dashed)", "x (m)", "est_x", Some("x")),
+            ("position error |Δp|", "m", "err_position", None),
+            (
+                "vx (estimate; true dashed)",
+                "vx (m/s)",
+                "est_vx",
+                Some("vx"),
+            ),
+            ("velocity error |Δv|", "m/s", "err_velocity", None),
+        ];
+        let extra = vec![LegendItem {
+            label: "true state".into(),
+            color: REF_COLOR,
+            dash: Dash::Dashed,
+            run: None,
+        }];
+        let header = ctx.header("", "The estimator: truth against estimate", extra);
+        emit(
+            time_figure(&ctx, header, &panels, 2, false),
+            "estimation".into(),
+        )?;
+    }
+    if only_estimation {
+        return Ok(written);
     }
 
     // Fig. 13 / 23: the 3D path.

@@ -35,13 +35,99 @@ pub struct Run {
     columns: Vec<Option<Vec<f64>>>,
     /// Events of `events.csv` (empty without the file).
     pub events: Vec<Event>,
+    /// Columns computed from the others ([`ESTIMATION_COLUMNS`], when the run had the
+    /// estimator in the loop).
+    derived: Vec<(&'static str, Vec<f64>)>,
 }
+
+/// The columns derived from a run with the estimator in the loop (its `est_*` finite): the tilt
+/// of the true and the estimated attitude (`acos(cos phi cos theta)`), and the errors as
+/// `summary.json`'s "estimation" block scores them (`sensors::accuracy::errors`): tilt = the
+/// angle between the estimated and the true body z axes, |yaw| wrapped, position and velocity
+/// distances.
+pub const ESTIMATION_COLUMNS: [&str; 6] = [
+    "true_tilt",
+    "est_tilt",
+    "err_tilt",
+    "err_yaw",
+    "err_position",
+    "err_velocity",
+];
 
 impl Run {
     /// The column `name`, if the file had it.
     pub fn column(&self, name: &str) -> Option<&[f64]> {
-        let i = KNOWN_COLUMNS.iter().position(|c| *c == name)?;
-        self.columns.get(i)?.as_deref()
+        match KNOWN_COLUMNS.iter().position(|c| *c == name) {
+            Some(i) => self.columns.get(i)?.as_deref(),
+            None => self
+                .derived
+                .iter()
+                .find(|(n, _)| *n == name)
+                .map(|(_, v)| v.as_slice()),
+        }
+    }
+
+    /// Whether the run had the estimator in the loop (the [`ESTIMATION_COLUMNS`] exist).
+    pub fn has_estimate(&self) -> bool {
+        !self.derived.is_empty()
+    }
+
+    #[allow(clippy::needless_range_loop)] // k indexes 18 columns at once
+    fn derive_estimation(&mut self) {
+        let get = |n: &str| self.column(n).map(<[f64]>::to_vec);
+        let names = [
+            "x",
+            "y",
+            "z",
+            "phi",
+            "theta",
+            "psi",
+            "vx",
+            "vy",
+            "vz",
+            "est_x",
+            "est_y",
+            "est_z",
+            "est_phi",
+            "est_theta",
+            "est_psi",
+            "est_vx",
+            "est_vy",
+            "est_vz",
+        ];
+        let cols: Option<Vec<Vec<f64>>> = names.iter().map(|n| get(n)).collect();
+        let Some(c) = cols else { return };
+        let n = c[0].len();
+        if !c[9].iter().any(|v| v.is_finite()) {
+            return;
+        }
+        let mut out: [Vec<f64>; 6] = Default::default();
+        for k in 0..n {
+            let at = |i: usize| c[i][k];
+            let truth = [at(3), at(4), at(5)];
+            let est = [at(12), at(13), at(14)];
+            let rt = crate::sensors::rotation(&truth);
+            let re = crate::sensors::rotation(&est);
+            let d: f64 = (0..3).map(|i| re[i][2] * rt[i][2]).sum();
+            let dy = est[2] - truth[2];
+            let dist = |a: usize, b: usize| {
+                (0..3)
+                    .map(|i| (at(a + i) - at(b + i)).powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+            };
+            out[0].push((truth[0].cos() * truth[1].cos()).clamp(-1.0, 1.0).acos());
+            out[1].push((est[0].cos() * est[1].cos()).clamp(-1.0, 1.0).acos());
+            out[2].push(d.clamp(-1.0, 1.0).acos());
+            out[3].push(
+                ((dy + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+                    - std::f64::consts::PI)
+                    .abs(),
+            );
+            out[4].push(dist(9, 0));
+            out[5].push(dist(15, 6));
+        }
+        self.derived = ESTIMATION_COLUMNS.into_iter().zip(out).collect();
     }
 
     /// The time column, s.
@@ -144,12 +230,15 @@ pub fn read_run(controller: &str, path: &Path) -> Result<Run, PlotError> {
     } else {
         Vec::new()
     };
-    Ok(Run {
+    let mut run = Run {
         controller: controller.to_string(),
         path: path.to_path_buf(),
         columns,
         events,
-    })
+        derived: Vec::new(),
+    };
+    run.derive_estimation();
+    Ok(run)
 }
 
 /// Reads an `events.csv`.

@@ -57,11 +57,11 @@ mod pil;
 mod tests;
 mod time_figure;
 
-pub use catalogue::draw_all;
+pub use catalogue::{draw_all, draw_estimation};
 use data::{controller_rank, io_err, longest, same_in_all, segments};
 pub use data::{
     decimate, read_events, read_run, read_runs, read_summary, AxisMetrics, ControllerSummary,
-    Event, Run, Summary,
+    Event, Run, Summary, ESTIMATION_COLUMNS,
 };
 pub use pil::draw_pil_histogram;
 

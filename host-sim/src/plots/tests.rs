@@ -60,6 +60,9 @@ fn write_timeseries(path: &Path, rows: usize, observer: bool, chatter: f64, skip
                         }
                     }
                     "status" => 0.0,
+                    // as a run on the true state writes them: no estimator
+                    "est_status" => 0.0,
+                    c if c.starts_with("est_") => f64::NAN,
                     _ => 0.01 * (t).sin(),
                 };
                 format!("{v}")
@@ -416,4 +419,80 @@ fn scenario_names_map_to_paper_figures() {
     assert_eq!(scenario_number("Scenario 1"), Some(1));
     assert_eq!(scenario_number("scenario_2"), Some(2));
     assert_eq!(scenario_number("hover"), None);
+}
+
+/// `mmuav-sim run` on the estimator in the loop: the truth-against-estimate figure is drawn, its
+/// errors are summary.json's (the same definitions: RMS of the derived columns after 1 s equal
+/// the "estimation" block within 1 %, the timeseries being every 10th step), and a run on the
+/// true state draws nothing.
+#[test]
+fn estimation_figure_with_the_estimator_in_the_loop_only() {
+    use crate::runner::{run_controller, RunOptions};
+    use crate::scenario::Scenario;
+    use mmuav_core::controller::Variant;
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios");
+    let mut sc = Scenario::load(root.join("scenario2-mocap.toml")).unwrap();
+    sc.duration_s = 6.0;
+    sc.actuators.ideal = true; // csmc-dob flies these sensors on ideal actuators
+    sc.actuators.delay_s = None;
+    sc.actuators.rotor_tau_up_s = None;
+    sc.actuators.rotor_tau_down_s = None;
+    sc.actuators.arm_tau_s = None;
+    let dir = temp_dir("estimation");
+    let opts = RunOptions { progress: false };
+    let s = run_controller(&sc, Variant::CsmcDob, Some(&dir), opts).unwrap();
+    output_summary(&dir, &sc, &s);
+    let files = draw_estimation(&dir).unwrap();
+    assert!(
+        files.iter().any(|f| f.ends_with("plots/estimation.png")),
+        "{files:?}"
+    );
+    let run = read_run("csmc-dob", &dir.join("csmc-dob/timeseries.csv")).unwrap();
+    assert!(run.has_estimate());
+    let est = s.estimation.expect("estimation block");
+    let t = run.t();
+    let rms = |c: &str| {
+        let v: Vec<f64> = run
+            .column(c)
+            .unwrap()
+            .iter()
+            .zip(t)
+            .filter(|(_, t)| **t >= 1.0)
+            .map(|(v, _)| v * v)
+            .collect();
+        (v.iter().sum::<f64>() / v.len() as f64).sqrt()
+    };
+    for (c, want) in [
+        ("err_tilt", est.rms.tilt),
+        ("err_position", est.rms.position),
+    ] {
+        let got = rms(c);
+        assert!(
+            (got - want).abs() <= 0.01 * want,
+            "{c}: {got} against {want}"
+        );
+    }
+    // the paper's setting: no estimator, no figure
+    let mut sc = Scenario::load(root.join("scenario2.toml")).unwrap();
+    sc.duration_s = 1.0;
+    let dir2 = temp_dir("estimation-none");
+    let s = run_controller(&sc, Variant::CsmcDob, Some(&dir2), opts).unwrap();
+    output_summary(&dir2, &sc, &s);
+    assert!(draw_estimation(&dir2).unwrap().is_empty());
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&dir2);
+}
+
+fn output_summary(
+    dir: &Path,
+    sc: &crate::scenario::Scenario,
+    s: &crate::metrics::ControllerSummary,
+) {
+    let mut summary = crate::metrics::Summary {
+        scenario: sc.name.clone(),
+        duration_s: sc.duration_s,
+        controllers: Default::default(),
+    };
+    summary.controllers.insert("csmc-dob".into(), s.clone());
+    crate::output::write_summary(&dir.join("summary.json"), &summary).unwrap();
 }
