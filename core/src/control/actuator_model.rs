@@ -121,8 +121,11 @@ impl ActuatorModel {
             0.0
         };
         if periods > MAX_DELAY_PERIODS as f32 {
+            // The count as an integer: formatting an f32 would link core's float formatting
+            // (and its panic paths) into every firmware that installs a logger.
+            let stated = periods as u32;
             log::warn!(
-                "actuator model: stated delay of {periods} control periods modelled as {MAX_DELAY_PERIODS}"
+                "actuator model: stated delay of {stated} control periods modelled as {MAX_DELAY_PERIODS}"
             );
         }
         self.delay = (periods.min(MAX_DELAY_PERIODS as f32) as usize).min(MAX_DELAY_PERIODS);
