@@ -68,17 +68,23 @@ fn check_survived(r: &CaseResult) {
     assert!(r.survived, "{what}");
 }
 
+/// The monitor named the failed rotor within PX4's 100 ms window; returns the delay, s.
+fn check_detected(r: &CaseResult) -> f64 {
+    let (rotor, after) = r.detected.unwrap_or_else(|| panic!("not detected: {r:?}"));
+    assert_eq!(rotor, r.rotor, "{r:?}");
+    assert!(
+        after > 0.0 && after <= 0.1,
+        "detection {after} s after the fault"
+    );
+    after
+}
+
 #[test]
 fn pt2fasmc_detects_and_survives_each_rotor_off() {
     let cases: Vec<Case> = (1..=6).map(|r| off(r, Knowledge::Detected)).collect();
     for r in run_all(&cases) {
         check_survived(&r);
-        let (rotor, after) = r.detected.unwrap_or_else(|| panic!("not detected: {r:?}"));
-        assert_eq!(rotor, r.rotor, "{r:?}");
-        assert!(
-            after > 0.0 && after <= 0.1,
-            "detection {after} s after the fault"
-        );
+        let after = check_detected(&r);
         assert_eq!(r.detected_effectiveness, Some(0.0), "{r:?}");
         println!(
             "rotor {} detected after {:.0} ms; alt {:.3} m, horiz {:.3} m, yaw rate {:.2} rad/s",
@@ -158,12 +164,7 @@ fn csmc_dob_detects_and_survives_each_rotor_off_on_the_real_vehicle() {
         .collect();
     for r in run_all_on("rotor-out-mocap.toml", &cases) {
         check_survived(&r);
-        let (rotor, after) = r.detected.unwrap_or_else(|| panic!("not detected: {r:?}"));
-        assert_eq!(rotor, r.rotor, "{r:?}");
-        assert!(
-            after > 0.0 && after <= 0.1,
-            "detection {after} s after the fault"
-        );
+        check_detected(&r);
     }
 }
 
