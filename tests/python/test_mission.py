@@ -287,6 +287,12 @@ def test_mavsdk_mission_plugin_uploads_starts_and_lands():
             assert totals == {len(plan_items)}, progress
             assert seen == sorted(seen), progress
             assert seen[-1] in (len(plan_items) - 1, len(plan_items)), progress
+            # The SITL streams the estimate, and the touchdown disturbs it for about 1.5 s: the
+            # plant's ground clamp stops the vehicle with no force the accelerometer feels
+            # (docs/mavlink.md, "The real vehicle"). Read off right at disarm it was up to 0.53 m
+            # off the landed vehicle (1 run in 3); 2 s later within 0.17 m (5 of 5). So the
+            # landing point is read once the estimate has recovered; the bound is unchanged.
+            time.sleep(sim_seconds(2.0))
             pos = telemetry.position_velocity_ned().position
             assert abs(pos.north_m - 5.0) < 0.5 and abs(pos.east_m - 5.0) < 0.5, pos
     finally:
