@@ -82,7 +82,7 @@ fn on_scenario2_mocap_the_estimate_that_csmc_dob_reads_follows_the_truth() {
         let tilt = r.state.attitude[0].abs().max(r.state.attitude[1].abs());
         if tilt < 0.5 {
             near_level += 1;
-            let [_, yaw, pos, vel] = mmuav_sim::sensors::accuracy::errors(&m, &r.state);
+            let [_, yaw, pos, vel] = mmuav_sim::sensors::estimate_errors(&m, &r.state);
             assert!(pos < 0.01, "t = {}: position error {pos} m", r.t);
             assert!(yaw < 0.02, "t = {}: yaw error {yaw} rad", r.t);
             assert!(vel < 0.5, "t = {}: velocity error {vel} m/s", r.t);

@@ -27,7 +27,7 @@
 //! - estimation (`[sensors] model = "real"` only; absent from `summary.json` otherwise): over
 //!   the steps with `t_i >= 1 s` ([`ESTIMATION_FROM_S`]), the RMS and the largest of the errors
 //!   of what the estimator handed to the controller against the true state at `t_i`, as
-//!   [`crate::sensors::accuracy::errors`] defines them: tilt (the angle between the estimated
+//!   [`crate::sensors::estimate_errors`] defines them: tilt (the angle between the estimated
 //!   and true body z axes, rad), yaw (rad), position and velocity (Euclidean, m, m/s).
 //!
 //! Angles (psi, q1, q2) enter in radians.
@@ -338,7 +338,7 @@ impl Accumulator {
         }
         if let Some(m) = &r.estimate {
             if r.t >= ESTIMATION_FROM_S {
-                let e = crate::sensors::accuracy::errors(m, &r.state);
+                let e = crate::sensors::estimate_errors(m, &r.state);
                 for ((sq, mx), ei) in self.est_sq.iter_mut().zip(&mut self.est_max).zip(e) {
                     *sq += ei * ei;
                     // NaN-propagating max: a non-finite estimate must show

@@ -1715,7 +1715,7 @@ mod tests {
             let m = r.estimate.expect("real sensors: an estimate every step");
             // the estimate is not the true state (sensor noise and biases), but close to it
             assert_ne!(m.attitude_rate, r.state.attitude_rate.map(|v| v as f32));
-            let e = crate::sensors::accuracy::errors(&m, &r.state);
+            let e = crate::sensors::estimate_errors(&m, &r.state);
             assert!(e[2] < 0.01 && e[1] < 0.02, "t = {}: {e:?}", r.t);
             let q = *truth.step();
             assert_eq!((q.estimate, q.estimator_status), (None, 0));

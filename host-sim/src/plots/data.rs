@@ -42,7 +42,7 @@ pub struct Run {
 
 /// The columns derived from a run with the estimator in the loop (its `est_*` finite): the tilt
 /// of the true and the estimated attitude (`acos(cos phi cos theta)`), and the errors as
-/// `summary.json`'s "estimation" block scores them (`sensors::accuracy::errors`): tilt = the
+/// `summary.json`'s "estimation" block scores them (`sensors::estimate_errors`): tilt = the
 /// angle between the estimated and the true body z axes, |yaw| wrapped, position and velocity
 /// distances.
 pub const ESTIMATION_COLUMNS: [&str; 6] = [

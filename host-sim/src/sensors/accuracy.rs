@@ -4,15 +4,13 @@
 //! without feeding back (an open-loop measurement of the estimator; the closed loop is the
 //! simulator's `[sensors] model = "real"`).
 //!
-//! Errors, after `from_s`: tilt = the angle between the estimated and the true body `z` axes;
-//! yaw = |wrap(psi_hat - psi)|; position and velocity = Euclidean norms.
+//! Errors after `from_s`, as [`super::estimate_errors`] defines them.
 
-use super::{true_acceleration, Sensors, SensorsSpec};
-use crate::plant::{ModelSwitches, PlantInput, PlantState};
+use super::{estimate_errors, true_acceleration, Sensors, SensorsSpec};
+use crate::plant::{ModelSwitches, PlantInput};
 use crate::scenario::Scenario;
 use crate::sim::{SimError, Simulation};
 use mmuav_core::estimation::{Estimator, EstimatorStatus};
-use mmuav_core::signals::Measurement;
 use mmuav_core::variant::Variant;
 
 /// RMS and largest errors: tilt (rad), yaw (rad), position (m), velocity (m/s).
@@ -28,28 +26,6 @@ pub struct Accuracy {
     pub degraded_steps: u64,
     /// The run diverged (the controller's, not the estimator's doing).
     pub diverged: bool,
-}
-
-/// `[tilt, yaw, position, velocity]` errors of `m` against the true state `s`.
-pub fn errors(m: &Measurement, s: &PlantState) -> [f64; 4] {
-    let e = m.attitude.map(f64::from);
-    let re = super::rotation(&e);
-    let rt = super::rotation(&s.attitude);
-    let d: f64 = (0..3).map(|i| re[i][2] * rt[i][2]).sum();
-    let tilt = d.clamp(-1.0, 1.0).acos();
-    let yaw = super::wrap_pi(e[2] - s.attitude[2]).abs();
-    let dist = |a: &[f32; 3], b: &[f64; 3]| {
-        (0..3)
-            .map(|i| (f64::from(a[i]) - b[i]).powi(2))
-            .sum::<f64>()
-            .sqrt()
-    };
-    [
-        tilt,
-        yaw,
-        dist(&m.position, &s.position),
-        dist(&m.velocity, &s.velocity),
-    ]
 }
 
 /// Runs `scenario` with `variant` and scores the estimator on `spec`'s sensors from `from_s`.
@@ -89,7 +65,7 @@ pub fn estimate_alongside(
         let frame = sensors.sample(t, sim.plant(), &a, g);
         let out = est.step(dt as f32, &frame);
         if t >= from_s {
-            let e = errors(&out.measurement, sim.plant());
+            let e = estimate_errors(&out.measurement, sim.plant());
             for i in 0..4 {
                 sq[i] += e[i] * e[i];
                 acc.max[i] = acc.max[i].max(e[i]);

@@ -29,6 +29,7 @@ pub use spec::{EncoderSpec, FixParams, FixSource, FixSpec, ImuSpec, SensorModel,
 
 use crate::plant::{derivative, Disturbance, ModelSwitches, PlantInput, PlantParams, PlantState};
 use mmuav_core::estimation::{EncoderSample, ImuSample, PositionFix, SensorFrame};
+use mmuav_core::signals::Measurement;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
@@ -79,6 +80,32 @@ pub fn specific_force(s: &PlantState, a: &[f64; 3], g: f64) -> [f64; 3] {
         r[0][0] * n[0] + r[1][0] * n[1] + r[2][0] * n[2],
         r[0][1] * n[0] + r[1][1] * n[1] + r[2][1] * n[2],
         r[0][2] * n[0] + r[1][2] * n[1] + r[2][2] * n[2],
+    ]
+}
+
+/// `[tilt, yaw, position, velocity]` errors of the estimate `m` against the true state `s`:
+/// tilt = the angle between the estimated and the true body `z` axes (rad); yaw =
+/// |wrap(psi_hat - psi)| (rad); position and velocity = Euclidean norms (m, m/s). The one
+/// definition behind `summary.json`'s "estimation" block, the estimate plot and
+/// [`accuracy`]'s open-loop figures.
+pub fn estimate_errors(m: &Measurement, s: &PlantState) -> [f64; 4] {
+    let e = m.attitude.map(f64::from);
+    let re = rotation(&e);
+    let rt = rotation(&s.attitude);
+    let d: f64 = (0..3).map(|i| re[i][2] * rt[i][2]).sum();
+    let tilt = d.clamp(-1.0, 1.0).acos();
+    let yaw = wrap_pi(e[2] - s.attitude[2]).abs();
+    let dist = |a: &[f32; 3], b: &[f64; 3]| {
+        (0..3)
+            .map(|i| (f64::from(a[i]) - b[i]).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    };
+    [
+        tilt,
+        yaw,
+        dist(&m.position, &s.position),
+        dist(&m.velocity, &s.velocity),
     ]
 }
 
