@@ -1,6 +1,7 @@
 //! Campaigns on the real vehicle (issue 17 part 5): a campaign whose base has real actuators and
-//! sensors (scenarios/campaign-paper-envelope-mocap.toml on scenario2-mocap.toml), and campaign
-//! files that carry `[actuators]` / `[sensors]` of their own, with errors naming the key.
+//! sensors (scenarios/campaign-paper-envelope-mocap.toml and campaign-beyond-mocap.toml on
+//! scenario2-mocap.toml), and campaign files that carry `[actuators]` / `[sensors]` of their own,
+//! with errors naming the key.
 
 use std::path::{Path, PathBuf};
 
@@ -28,23 +29,33 @@ fn campaign_file(tag: &str, base: &str, body: &str) -> PathBuf {
     p
 }
 
-#[test]
-fn the_mocap_envelope_flies_the_paper_envelope_draws_on_the_real_vehicle() {
+/// `real` (a campaign file on scenario2-mocap's vehicle) draws what `ideal` draws, run for run,
+/// on the real actuators and sensors, each run's sensors seeded by its run seed. The initial
+/// offsets come after the noise scale in the draw stream: they are the same only where `ideal`'s
+/// noise scale is a fixed value (no draw), `same_offsets`.
+fn same_draws_on_the_real_vehicle(real: &str, ideal: &str, same_offsets: bool) {
     let dir = scenarios_dir();
-    let rv = Campaign::load(&dir.join("campaign-paper-envelope-mocap.toml"), Some(20)).unwrap();
-    let ideal = Campaign::load(&dir.join("campaign-paper-envelope.toml"), Some(20)).unwrap();
+    let rv = Campaign::load(&dir.join(real), Some(20)).unwrap();
+    let ideal = Campaign::load(&dir.join(ideal), Some(20)).unwrap();
     assert!(!rv.base.actuators.ideal);
     assert_eq!(rv.base.sensors.model, SensorModel::Real);
     assert_eq!(rv.base.sensors.fix.source, FixSource::Mocap);
+    assert_eq!(rv.controllers, ideal.controllers);
+    assert_eq!(rv.runs, ideal.runs);
     let mut seeds = std::collections::BTreeSet::new();
     for i in 0..20 {
         let (a, b) = (rv.spec.draw(i), ideal.spec.draw(i));
         // the same faults, masses, disturbance and offsets (only the white noise is not drawn)
         assert_eq!(a.seed, b.seed);
         assert_eq!(a.actuator, b.actuator, "run {i}");
+        assert_eq!(a.rotor, b.rotor, "run {i}");
         assert_eq!(a.mass, b.mass, "run {i}");
         assert_eq!(a.disturbance, b.disturbance, "run {i}");
-        assert_eq!(a.initial_offset, b.initial_offset, "run {i}");
+        if same_offsets {
+            assert_eq!(a.initial_offset, b.initial_offset, "run {i}");
+        } else {
+            assert_ne!(a.initial_offset, b.initial_offset, "run {i}");
+        }
         assert_eq!(a.noise_scale, None);
         let s = rv.scenario(&a).unwrap();
         // each run's sensors have the run's seed; the vehicle is the base's
@@ -58,6 +69,21 @@ fn the_mocap_envelope_flies_the_paper_envelope_draws_on_the_real_vehicle() {
     let s = ideal.scenario(&ideal.spec.draw(3)).unwrap();
     assert_eq!(s.sensors.model, SensorModel::TrueState);
     assert_eq!(s.sensors.seed, ideal.base.sensors.seed);
+}
+
+#[test]
+fn the_mocap_envelope_flies_the_paper_envelope_draws_on_the_real_vehicle() {
+    same_draws_on_the_real_vehicle(
+        "campaign-paper-envelope-mocap.toml",
+        "campaign-paper-envelope.toml",
+        true,
+    );
+}
+
+#[test]
+fn the_mocap_beyond_file_flies_the_beyond_draws_on_the_real_vehicle() {
+    // the beyond file draws a noise scale of 1..3 before the offsets; this one draws none
+    same_draws_on_the_real_vehicle("campaign-beyond-mocap.toml", "campaign-beyond.toml", false);
 }
 
 #[test]
