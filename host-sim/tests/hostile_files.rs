@@ -155,14 +155,23 @@ fn hostile_campaign_files_get_errors_naming_the_key() {
     let dir = std::env::temp_dir().join(format!("mmuav-hostile-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     // the base is found relative to the campaign file: point it at the shipped scenarios
-    let base = scenarios_dir().join("scenario2.toml");
-    for f in ["campaign-paper-envelope.toml", "campaign-beyond.toml"] {
+    for f in [
+        "campaign-paper-envelope.toml",
+        "campaign-beyond.toml",
+        "campaign-paper-envelope-mocap.toml",
+        "campaign-beyond-mocap.toml",
+    ] {
+        let text = std::fs::read_to_string(scenarios_dir().join(f)).unwrap();
+        let base_line = text
+            .lines()
+            .find(|l| l.starts_with("base = \""))
+            .unwrap_or_else(|| panic!("{f}: no base line"));
+        let name = base_line.split('"').nth(1).unwrap();
+        let base = scenarios_dir().join(name);
+        let absolute = format!("base = {:?}", base.display().to_string());
+        let quoted = format!("base = \"{name}\"");
         let (tried, rejected) = mutate(f, &|t, tag| {
-            let t = t.replace(
-                "base = \"scenario2.toml\"",
-                &format!("base = {:?}", base.display().to_string()),
-            );
-            load_campaign(&t, &dir, tag)
+            load_campaign(&t.replace(&quoted, &absolute), &dir, tag)
         });
         eprintln!("{f}: {tried} hostile values tried, {rejected} rejected naming the key");
         assert!(
