@@ -30,6 +30,11 @@ pub struct MarginsArgs {
     /// Worker threads (default: every core, or RAYON_NUM_THREADS).
     #[arg(long)]
     pub jobs: Option<usize>,
+    /// Sensor seeds, comma-separated (e.g. 1,2,3): the margins on each (the real sensors'
+    /// `[sensors] seed`, or a true-state file's `[noise]` seed), and in `variants` the worst
+    /// over them. Default: the scenario's own seed.
+    #[arg(long, value_delimiter = ',')]
+    pub sensor_seeds: Vec<u64>,
 }
 
 pub fn margins(a: MarginsArgs) -> Result<(), String> {
@@ -67,7 +72,7 @@ pub fn margins(a: MarginsArgs) -> Result<(), String> {
         ));
     }
     let start = Instant::now();
-    let r = margins::measure(&sc, &variants, grid)?;
+    let r = margins::measure_seeds(&sc, &variants, grid, &a.sensor_seeds)?;
     std::fs::create_dir_all(&a.out)
         .map_err(|e| format!("cannot create {}: {e}", a.out.display()))?;
     let p = a.out.join("margins.json");
@@ -89,6 +94,12 @@ pub fn margins(a: MarginsArgs) -> Result<(), String> {
             .collect();
         println!("  {v:<16} delay: {}", d.join(", "));
         println!("  {:<16} gain:  {}", "", k.join(", "));
+    }
+    if !r.seeds.is_empty() {
+        println!(
+            "  (the worst over sensor seeds {:?}; each seed's in per_seed)",
+            r.seeds
+        );
     }
     let total: u32 = r.runs.values().sum();
     println!(

@@ -16,7 +16,12 @@ fn scratch(name: &str) -> PathBuf {
 
 /// Scenario 2 cut to 8 s (its first fault at 5 s, the mass change at 5 s).
 fn short_scenario(dir: &Path) -> PathBuf {
-    let src = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/scenario2.toml");
+    short_file(dir, "scenario2.toml")
+}
+
+/// The shipped scenario `name` cut to 8 s.
+fn short_file(dir: &Path, name: &str) -> PathBuf {
+    let src = format!("{}/../scenarios/{name}", env!("CARGO_MANIFEST_DIR"));
     let text = std::fs::read_to_string(src).unwrap();
     let line = text
         .lines()
@@ -99,6 +104,61 @@ fn margins_json_plot_and_an_unflyable_variant_reported() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
+/// `--sensor-seeds`: each seed's margins in `per_seed`, and in `variants` the worst over them
+/// (the smallest delay margin, the narrowest gain range), on the real sensors of scenario2-mocap.
+#[test]
+fn several_sensor_seeds_give_the_worst_margin_over_them() {
+    let d = scratch("margins-seeds");
+    let sc = short_file(&d, "scenario2-mocap.toml");
+    let out = d.join("out");
+    let o = margins(&[
+        sc.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--controllers",
+        "csmc-dob",
+        "--max-delay-ms",
+        "12",
+        "--gain-steps-per-octave",
+        "2",
+        "--gain-steps",
+        "4",
+        "--sensor-seeds",
+        "1,2,3",
+        "--jobs",
+        "2",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("margins.json")).unwrap()).unwrap();
+    assert_eq!(j["seeds"], serde_json::json!([1, 2, 3]));
+    let worst = &j["variants"]["csmc-dob"];
+    let per: Vec<&serde_json::Value> = ["1", "2", "3"]
+        .iter()
+        .map(|k| &j["per_seed"][k]["csmc-dob"])
+        .collect();
+    for g in ["roll-pitch", "yaw", "altitude", "horizontal", "arm"] {
+        let f = |v: &serde_json::Value, i: Option<usize>| match i {
+            None => v["delay_margin_s"][g].as_f64().unwrap(),
+            Some(i) => v["gain_range"][g][i].as_f64().unwrap(),
+        };
+        let min = |i| per.iter().map(|v| f(v, i)).fold(f64::INFINITY, f64::min);
+        let max = |i| {
+            per.iter()
+                .map(|v| f(v, i))
+                .fold(f64::NEG_INFINITY, f64::max)
+        };
+        assert_eq!(f(worst, None), min(None), "{g} delay");
+        assert_eq!(f(worst, Some(0)), max(Some(0)), "{g} gain low");
+        assert_eq!(f(worst, Some(1)), min(Some(1)), "{g} gain high");
+    }
+    // the seeds reach the sensors: on this grid seed 3's margins are not seed 1's
+    assert!(per.iter().any(|v| *v != per[0]), "{per:?}");
+    // three seeds' runs, each at least the unperturbed one and the searches
+    assert!(j["runs"]["csmc-dob"].as_u64().unwrap() >= 3 * 16);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
 #[test]
 fn bad_arguments_are_named() {
     let d = scratch("margins-bad");
@@ -122,6 +182,10 @@ fn bad_arguments_are_named() {
         (
             vec!["/nonexistent/s.toml", "--out", o],
             "/nonexistent/s.toml",
+        ),
+        (
+            vec![s, "--out", o, "--sensor-seeds", "1,x"],
+            "--sensor-seeds",
         ),
     ] {
         let r = margins(&args);

@@ -36,6 +36,7 @@ pub mod plots;
 use crate::loop_break::{LoopBreak, LoopGroup};
 use crate::metrics::{Accumulator, TrackRule, LOST_TRACK};
 use crate::scenario::Scenario;
+use crate::sensors::SensorModel;
 use crate::sim::{Simulation, StepRecord};
 use mmuav_core::controller::Variant;
 use rayon::prelude::*;
@@ -285,6 +286,13 @@ pub struct MarginsReport {
     pub first_failure: BTreeMap<String, String>,
     /// Scenario runs used, by variant (the unperturbed one included).
     pub runs: BTreeMap<String, u32>,
+    /// The sensor seeds measured ([`measure_seeds`]); empty: the scenario's own seed only.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub seeds: Vec<u64>,
+    /// With several seeds, each seed's margins by variant; `variants` then holds the worst
+    /// over the seeds (the smallest delay margin, the narrowest gain range).
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub per_seed: BTreeMap<u64, BTreeMap<String, VariantMargins>>,
 }
 
 /// The `method` object of `margins.json`.
@@ -396,7 +404,101 @@ pub fn measure(sc: &Scenario, variants: &[Variant], grid: Grid) -> Result<Margin
         at_grid_end,
         first_failure,
         runs,
+        seeds: Vec::new(),
+        per_seed: BTreeMap::new(),
     })
+}
+
+/// `sc` with its sensors seeded by `seed`: the real sensors' `[sensors] seed`, or the `[noise]`
+/// seed of a true-state file (its white noise).
+pub fn with_sensor_seed(sc: &Scenario, seed: u64) -> Scenario {
+    let mut s = sc.clone();
+    match s.sensors.model {
+        SensorModel::Real => s.sensors.seed = seed,
+        SensorModel::TrueState => s.noise.seed = seed,
+    }
+    s
+}
+
+/// [`measure`] on each of `seeds` ([`with_sensor_seed`]), one seed after the other. A margin
+/// must hold on every seed, so `variants` is the worst over the seeds: per group the smallest
+/// delay margin and the range `[max lo, min hi]`; a variant that does not fly and track one
+/// seed unperturbed has no margins (`unperturbed_fails` names the seed). `at_grid_end` keeps
+/// the searches at the grid's end on every seed; `first_failure` the reason of the seed that
+/// set the worst value. `per_seed` holds each seed's own margins.
+pub fn measure_seeds(
+    sc: &Scenario,
+    variants: &[Variant],
+    grid: Grid,
+    seeds: &[u64],
+) -> Result<MarginsReport, String> {
+    let Some((&first, rest)) = seeds.split_first() else {
+        return measure(sc, variants, grid);
+    };
+    let tag = |seed: u64, r: &mut MarginsReport| {
+        for w in r
+            .unperturbed_fails
+            .values_mut()
+            .chain(r.first_failure.values_mut())
+        {
+            *w = format!("seed {seed}: {w}");
+        }
+    };
+    let mut worst = measure(&with_sensor_seed(sc, first), variants, grid)?;
+    tag(first, &mut worst);
+    worst.per_seed.insert(first, worst.variants.clone());
+    for &seed in rest {
+        let mut r = measure(&with_sensor_seed(sc, seed), variants, grid)?;
+        tag(seed, &mut r);
+        worst.per_seed.insert(seed, r.variants.clone());
+        for (v, why) in r.unperturbed_fails {
+            worst.variants.remove(&v);
+            worst.unperturbed_fails.entry(v).or_insert(why);
+        }
+        worst.variants.retain(|v, _| r.variants.contains_key(v));
+        for (v, w) in worst.variants.iter_mut() {
+            let m = &r.variants[v];
+            for (g, d) in w.delay_margin_s.iter_mut() {
+                let key = format!("{v}/{g}/{}", Kind::Delay.name());
+                if let Some(&x) = m.delay_margin_s.get(g) {
+                    if x < *d {
+                        *d = x;
+                        worst.first_failure.remove(&key);
+                        if let Some(why) = r.first_failure.get(&key) {
+                            worst.first_failure.insert(key, why.clone());
+                        }
+                    }
+                }
+            }
+            for (g, range) in w.gain_range.iter_mut() {
+                let Some(&theirs) = m.gain_range.get(g) else {
+                    continue;
+                };
+                // the low end is worse when higher, the high end when lower
+                for (i, kind) in [(0, Kind::GainLow), (1, Kind::GainHigh)] {
+                    let worse = if i == 0 {
+                        theirs[0] > range[0]
+                    } else {
+                        theirs[1] < range[1]
+                    };
+                    if worse {
+                        range[i] = theirs[i];
+                        let key = format!("{v}/{g}/{}", kind.name());
+                        worst.first_failure.remove(&key);
+                        if let Some(why) = r.first_failure.get(&key) {
+                            worst.first_failure.insert(key, why.clone());
+                        }
+                    }
+                }
+            }
+        }
+        worst.at_grid_end.retain(|k| r.at_grid_end.contains(k));
+        for (v, n) in r.runs {
+            *worst.runs.entry(v).or_insert(0) += n;
+        }
+    }
+    worst.seeds = seeds.to_vec();
+    Ok(worst)
 }
 
 fn search(sc: &Scenario, v: Variant, g: LoopGroup, k: Kind, grid: Grid) -> Result<Found, String> {

@@ -44,10 +44,17 @@ fn render<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, r: &MarginsReport) 
     root.fill(&WHITE)?;
     let (title, rest) = root.split_vertically(50);
     title.draw(&Text::new(
-        format!(
-            "Margins on {} (extra delay and gain per loop group)",
-            r.scenario
-        ),
+        if r.seeds.is_empty() {
+            format!(
+                "Margins on {} (extra delay and gain per loop group)",
+                r.scenario
+            )
+        } else {
+            format!(
+                "Margins on {} (extra delay and gain per loop group; the worst over sensor seeds {:?})",
+                r.scenario, r.seeds
+            )
+        },
         (20, 12),
         font(24),
     ))?;
