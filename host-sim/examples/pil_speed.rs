@@ -4,8 +4,9 @@
 //! A measurement, not a test (it asserts nothing about time).
 //!
 //! ```text
-//! cargo run --profile ci -p mmuav-sim --example pil_speed -- [SECONDS] [ICOUNT] [--no-timeout]
+//! cargo run --profile ci -p mmuav-sim --example pil_speed -- [SECONDS] [ICOUNT] [--no-timeout] [--semihost]
 //! cargo run --profile ci -p mmuav-sim --example pil_speed -- 2 shift=0,sleep=off --no-timeout
+//! cargo run --profile ci -p mmuav-sim --example pil_speed -- 2 shift=0 --semihost
 //! ```
 //! (`sleep=off` lets QEMU warp its clock to the next timer deadline while the firmware sleeps,
 //! so the firmware's own timeout would fire at once: `--no-timeout` turns it off.)
@@ -30,6 +31,9 @@ fn main() -> Result<(), String> {
     if args.iter().any(|a| a == "--no-timeout") {
         opts.firmware_timeout = Duration::ZERO;
     }
+    if args.iter().any(|a| a == "--semihost") {
+        opts.link = mmuav_sim::pil::PilLink::Semihost;
+    }
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/scenario2.toml");
     let mut sc = Scenario::load(path).map_err(|e| e.to_string())?;
     sc.duration_s = seconds;
@@ -51,8 +55,9 @@ fn main() -> Result<(), String> {
     let rest = st.wall_reply_rest_s / n * 1e6;
     let per_step = flight / n * 1e6;
     println!(
-        "icount {}: {} steps, set-up {:.2} s, flight {:.2} s wall, real-time factor {:.3}; per step {:.0} us: \
+        "link {}, icount {}: {} steps, set-up {:.2} s, flight {:.2} s wall, real-time factor {:.3}; per step {:.0} us: \
          to the first reply frame {:.0} us, rest of the reply {:.0} us, host {:.0} us; {:.0} bytes out per step",
+        opts.link.name(),
         opts.icount,
         st.firmware_steps,
         (t1 - t0).as_secs_f64(),

@@ -32,7 +32,7 @@ pub struct RunArgs {
 #[derive(Debug, Clone, clap::Args)]
 pub struct PilArgs {
     /// Processor in the loop: the PIL firmware under qemu-system-arm (mps2-an386, Cortex-M4F)
-    /// computes every command over its emulated UART; also writes DIR/<controller>/pil.json and
+    /// computes every command over the link `--pil-link` names; also writes DIR/<controller>/pil.json and
     /// pil_instructions.{png,svg}. Build the firmware first: `cd benches/mcu && cargo build
     /// --release --bins`.
     #[arg(long)]
@@ -40,6 +40,11 @@ pub struct PilArgs {
     /// The PIL firmware ELF (default: benches/mcu/target/thumbv7em-none-eabihf/release/pil).
     #[arg(long, requires = "pil")]
     pub pil_elf: Option<PathBuf>,
+    /// The PIL link: uart (UART0, one byte per trip through QEMU's main loop) or semihost (the
+    /// same frames over semihosting calls on QEMU's stdin and stdout, whole frames per call;
+    /// docs/performance.md "Processor in the loop").
+    #[arg(long, requires = "pil", default_value = "semihost")]
+    pub pil_link: pil::PilLink,
 }
 
 impl PilArgs {
@@ -50,6 +55,7 @@ impl PilArgs {
             if let Some(e) = &self.pil_elf {
                 o.elf = e.clone();
             }
+            o.link = self.pil_link;
             o
         })
     }

@@ -3,7 +3,9 @@
 //! and the simulation flies the plant with it ([`crate::sim::FlightComputer`]).
 //!
 //! [`PilComputer::start`] binds a Unix socket, starts QEMU as a child process with UART0 on it
-//! (`-chardev socket` + `-serial chardev:`), sends the controller's configuration
+//! (`-chardev socket` + `-serial chardev:`) and, on the semihosting link ([`PilLink`], the
+//! default), one end of a socket pair as its stdin and stdout (the firmware's `:tt` handles:
+//! the frames go there, UART0 carries only a doorbell), sends the controller's configuration
 //! (`PARAM_SET` per changed parameter, then `PIL_INIT`) and checks the firmware's answer
 //! (`PIL_READY`: the same configuration hash). Each step then goes out as `PIL_IN` and comes back
 //! as `HIL_ACTUATOR_CONTROLS` + `PIL_OUT` with the step's instruction count (frames:
@@ -74,9 +76,49 @@ pub struct Corruption {
     pub from_step: u64,
 }
 
+/// The link between the simulator and the firmware (the same MAVLink frames on either).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum PilLink {
+    /// UART0 (QEMU's CMSDK APB UART) on a Unix socket: the firmware reads every byte from the
+    /// UART's one-byte receiver, one trip through QEMU's main loop per byte (real-time factor
+    /// 0.06-0.2 on the shared build machine, docs/performance.md).
+    Uart,
+    /// Semihosting: the firmware reads the host's bytes with `SYS_READ` on QEMU's stdin (a
+    /// whole step's frames per call) and writes each frame with one `SYS_WRITE` on its stdout
+    /// (both a Unix socket pair here); with a firmware timeout the host rings a doorbell, one
+    /// byte on UART0, after each write (`benches/mcu/src/bin/pil.rs`, module `semihost`).
+    /// CHOICE: the default, since every PIL test (host-sim/tests/pil.rs) passes on it as on the
+    /// UART, at a real-time factor about 15 times the UART's (docs/performance.md).
+    #[default]
+    Semihost,
+}
+
+impl PilLink {
+    /// Its name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            PilLink::Uart => "uart",
+            PilLink::Semihost => "semihost",
+        }
+    }
+}
+
+impl std::str::FromStr for PilLink {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "uart" => Ok(PilLink::Uart),
+            "semihost" => Ok(PilLink::Semihost),
+            _ => Err(format!("unknown PIL link {s:?} (uart or semihost)")),
+        }
+    }
+}
+
 /// How to run the firmware.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PilOptions {
+    /// The link to the firmware.
+    pub link: PilLink,
     /// The PIL firmware ELF.
     pub elf: PathBuf,
     /// The QEMU binary.
@@ -123,6 +165,7 @@ impl Default for PilOptions {
             firmware_timeout: Duration::from_secs(1),
             drop_steps: Vec::new(),
             icount: "shift=0".into(),
+            link: PilLink::default(),
         }
     }
 }
@@ -207,7 +250,13 @@ impl Drop for Qemu {
 
 #[derive(Debug)]
 struct Link {
+    /// The frames' link: UART0's socket, or the socket pair on QEMU's stdin and stdout.
     stream: UnixStream,
+    /// UART0's socket on the semihosting link (kept open; the doorbell with a timeout).
+    uart: Option<UnixStream>,
+    /// Ring the doorbell after each write (the semihosting link with a firmware timeout, from
+    /// `PIL_READY` on).
+    doorbell: bool,
     rx: Vec<u8>,
     seq: u8,
     opts: PilOptions,
@@ -254,7 +303,18 @@ enum Reply {
 impl Link {
     fn send<D: MessageData>(&mut self, m: &D) -> Result<(), PilError> {
         let bytes = self.frame(m);
-        self.stream.write_all(&bytes).map_err(io)
+        self.put(&bytes)
+    }
+
+    /// Writes bytes to the firmware in one write (and rings the doorbell after them).
+    fn put(&mut self, bytes: &[u8]) -> Result<(), PilError> {
+        self.stream.write_all(bytes).map_err(io)?;
+        if self.doorbell {
+            if let Some(u) = self.uart.as_mut() {
+                u.write_all(&[0x55]).map_err(io)?;
+            }
+        }
+        Ok(())
     }
 
     fn frame<D: MessageData>(&mut self, m: &D) -> Vec<u8> {
@@ -478,7 +538,7 @@ impl Link {
         if self.opts.drop_steps.contains(&k) {
             self.stats.frames_dropped += 1;
         } else {
-            self.stream.write_all(&out).map_err(io)?;
+            self.put(&out)?;
             self.stats.step_bytes_out += out.len() as u64;
         }
         let mut sends = 0;
@@ -559,7 +619,7 @@ impl Link {
                     }
                     sends += 1;
                     self.stats.resends += 1;
-                    self.stream.write_all(&clean).map_err(io)?;
+                    self.put(&clean)?;
                 }
             }
         }
@@ -598,11 +658,31 @@ impl PilComputer {
             UnixListener::bind(&sock).map_err(|e| io(format!("{}: {e}", sock.display())))?;
         let log = dir.join("qemu.log");
         let logf = std::fs::File::create(&log).map_err(io)?;
-        let logf2 = logf.try_clone().map_err(io)?;
+        // The semihosting link: QEMU's stdin and stdout are one end of a socket pair (the
+        // firmware's `:tt` handles), the other end is the frames' stream here; the firmware
+        // learns the link from its semihosting command line.
+        let (pair, stdin, stdout, semihosting) = match opts.link {
+            PilLink::Uart => (
+                None,
+                Stdio::null(),
+                Stdio::from(logf.try_clone().map_err(io)?),
+                "enable=on,target=native",
+            ),
+            PilLink::Semihost => {
+                let (host, fw) = UnixStream::pair().map_err(io)?;
+                let fw_out = fw.try_clone().map_err(io)?;
+                (
+                    Some(host),
+                    Stdio::from(std::os::fd::OwnedFd::from(fw)),
+                    Stdio::from(std::os::fd::OwnedFd::from(fw_out)),
+                    "enable=on,target=native,arg=pil,arg=semihost",
+                )
+            }
+        };
         let child = Process::new(&opts.qemu)
             .args(["-cpu", "cortex-m4", "-machine", "mps2-an386"])
             .args(["-display", "none", "-monitor", "none", "-nodefaults"])
-            .args(["-semihosting-config", "enable=on,target=native"])
+            .args(["-semihosting-config", semihosting])
             .arg("-icount")
             .arg(&opts.icount)
             .arg("-chardev")
@@ -610,9 +690,9 @@ impl PilComputer {
             .args(["-serial", "chardev:uart0"])
             .arg("-kernel")
             .arg(&opts.elf)
-            .stdin(Stdio::null())
-            .stdout(logf)
-            .stderr(logf2)
+            .stdin(stdin)
+            .stdout(stdout)
+            .stderr(logf)
             .spawn()
             .map_err(|e| PilError::NoQemu(opts.qemu.clone(), e.to_string()))?;
         let mut qemu = Qemu {
@@ -644,8 +724,14 @@ impl PilComputer {
             }
         };
         stream.set_nonblocking(false).map_err(io)?;
+        let (stream, uart) = match pair {
+            Some(p) => (p, Some(stream)),
+            None => (stream, None),
+        };
         let mut link = Link {
             stream,
+            uart,
+            doorbell: false,
             rx: Vec::new(),
             seq: 0,
             opts: opts.clone(),
@@ -699,6 +785,9 @@ impl PilComputer {
             .unwrap_or(usize::MAX) as u32;
         let hash = wire::config_hash(&cfg);
         let h = wire::hash_words(hash);
+        let timeout_us = u32::try_from(opts.firmware_timeout.as_micros())
+            .unwrap_or(u32::MAX)
+            .min(16_000_000);
         link.send(&wire::frame(
             wire::ID_INIT,
             0,
@@ -707,11 +796,7 @@ impl PilComputer {
                 wire::int(params.len() as u32),
                 h[0],
                 h[1],
-                wire::int(
-                    u32::try_from(opts.firmware_timeout.as_micros())
-                        .unwrap_or(u32::MAX)
-                        .min(16_000_000),
-                ),
+                wire::int(timeout_us),
             ],
         ))?;
         let ready = link.expect_frame(wire::ID_READY, "PIL_READY")?;
@@ -751,10 +836,13 @@ impl PilComputer {
             )));
         }
         link.stats.estimator = fw_est;
+        // From here on the firmware takes a doorbell before each read (semihosting, timeout).
+        link.doorbell = link.uart.is_some() && timeout_us > 0;
         log::info!(
-            "PIL: {} on {} ({} parameters sent, hash {hash:#010x})",
+            "PIL: {} on {} over {} ({} parameters sent, hash {hash:#010x})",
             host.variant().name(),
             opts.elf.display(),
+            opts.link.name(),
             params.len()
         );
         Ok(PilComputer(Arc::new(Mutex::new(link))))

@@ -4,9 +4,12 @@
 //! --bins`), so they are `#[ignore]`d in a plain `cargo test`; scripts/test-all.sh runs them with
 //! `--ignored` after building the firmware. Each QEMU is killed by its pid when its
 //! `PilComputer` is dropped, also when an assertion fails.
+//!
+//! Every test runs on both links (`PilLink::Uart`, the default, and `PilLink::Semihost`): the
+//! same frames, so the same assertions.
 
 use mmuav_core::controller::Variant;
-use mmuav_sim::pil::{Corruption, PilComputer, PilOptions};
+use mmuav_sim::pil::{Corruption, PilComputer, PilLink, PilOptions};
 use mmuav_sim::scenario::Scenario;
 use mmuav_sim::sim::Simulation;
 use std::time::Duration;
@@ -21,15 +24,22 @@ fn scenario2(seconds: f64) -> Scenario {
     sc
 }
 
+/// The default options on `link`.
+fn on(link: PilLink) -> PilOptions {
+    PilOptions {
+        link,
+        ..PilOptions::default()
+    }
+}
+
 /// Steps a host run and a PIL run of `variant` side by side and asserts that every step's
 /// record (state, reference, the whole command with its diagnostics and status, what the
 /// actuators produced) is identical.
-fn pil_equals_host(variant: Variant) {
+fn pil_equals_host(variant: Variant, link: PilLink) {
     let sc = scenario2(2.0);
     let mut host = Simulation::new(&sc, variant).unwrap();
     let mut pil = Simulation::new(&sc, variant).unwrap();
-    let fc = PilComputer::start(pil.controller(), &PilOptions::default())
-        .unwrap_or_else(|e| panic!("{e}"));
+    let fc = PilComputer::start(pil.controller(), &on(link)).unwrap_or_else(|e| panic!("{e}"));
     pil.set_flight_computer(Box::new(fc.clone()));
     while !host.finished() {
         let h = *host.step();
@@ -76,14 +86,31 @@ fn pil_firmware_links_no_panic_path() {
 #[test]
 #[ignore = "needs qemu-system-arm and the PIL firmware (cd benches/mcu && cargo build --release --bins); scripts/test-all.sh runs it"]
 fn pil_run_of_scenario2_first_2s_equals_the_host_run_pt2fasmc_and_csmc() {
-    let t = std::thread::spawn(|| pil_equals_host(Variant::Csmc));
-    pil_equals_host(Variant::Pt2fasmc);
+    let t = std::thread::spawn(|| pil_equals_host(Variant::Csmc, PilLink::Uart));
+    pil_equals_host(Variant::Pt2fasmc, PilLink::Uart);
     t.join().unwrap();
 }
 
 #[test]
 #[ignore = "needs qemu-system-arm and the PIL firmware (cd benches/mcu && cargo build --release --bins); scripts/test-all.sh runs it"]
+fn pil_run_over_semihosting_of_scenario2_first_2s_equals_the_host_run_pt2fasmc_and_csmc() {
+    pil_equals_host(Variant::Csmc, PilLink::Semihost);
+    pil_equals_host(Variant::Pt2fasmc, PilLink::Semihost);
+}
+
+#[test]
+#[ignore = "needs qemu-system-arm and the PIL firmware (cd benches/mcu && cargo build --release --bins); scripts/test-all.sh runs it"]
 fn corrupted_frames_are_counted_and_held_and_the_vehicle_keeps_flying() {
+    corrupted_frames(PilLink::Uart);
+}
+
+#[test]
+#[ignore = "needs qemu-system-arm and the PIL firmware (cd benches/mcu && cargo build --release --bins); scripts/test-all.sh runs it"]
+fn corrupted_frames_over_semihosting_are_counted_and_held_and_the_vehicle_keeps_flying() {
+    corrupted_frames(PilLink::Semihost);
+}
+
+fn corrupted_frames(link: PilLink) {
     let sc = scenario2(1.0);
     let mut sim = Simulation::new(&sc, Variant::Pt2fasmc).unwrap();
     let opts = PilOptions {
@@ -93,7 +120,7 @@ fn corrupted_frames_are_counted_and_held_and_the_vehicle_keeps_flying() {
             seed: 7,
             from_step: 100,
         }),
-        ..PilOptions::default()
+        ..on(link)
     };
     let fc = PilComputer::start(sim.controller(), &opts).unwrap_or_else(|e| panic!("{e}"));
     sim.set_flight_computer(Box::new(fc.clone()));
@@ -131,6 +158,16 @@ fn corrupted_frames_are_counted_and_held_and_the_vehicle_keeps_flying() {
 #[test]
 #[ignore = "needs qemu-system-arm and the PIL firmware (cd benches/mcu && cargo build --release --bins); scripts/test-all.sh runs it"]
 fn rotor_out_found_by_the_firmware_monitor_equals_the_host_run() {
+    rotor_out(PilLink::Uart);
+}
+
+#[test]
+#[ignore = "needs qemu-system-arm and the PIL firmware (cd benches/mcu && cargo build --release --bins); scripts/test-all.sh runs it"]
+fn rotor_out_over_semihosting_found_by_the_firmware_monitor_equals_the_host_run() {
+    rotor_out(PilLink::Semihost);
+}
+
+fn rotor_out(link: PilLink) {
     // rotor-out.toml with the fault at 1 s instead of 5 s, 1.5 s in all.
     let mut sc = Scenario::load(concat!(
         env!("CARGO_MANIFEST_DIR"),
@@ -142,8 +179,7 @@ fn rotor_out_found_by_the_firmware_monitor_equals_the_host_run() {
     let v = Variant::Pt2fasmc;
     let mut host = Simulation::new(&sc, v).unwrap();
     let mut pil = Simulation::new(&sc, v).unwrap();
-    let fc = PilComputer::start(pil.controller(), &PilOptions::default())
-        .unwrap_or_else(|e| panic!("{e}"));
+    let fc = PilComputer::start(pil.controller(), &on(link)).unwrap_or_else(|e| panic!("{e}"));
     pil.set_flight_computer(Box::new(fc.clone()));
     while !host.finished() {
         let h = *host.step();
@@ -163,6 +199,16 @@ fn rotor_out_found_by_the_firmware_monitor_equals_the_host_run() {
 #[test]
 #[ignore = "needs qemu-system-arm and the PIL firmware (cd benches/mcu && cargo build --release --bins); scripts/test-all.sh runs it"]
 fn pil_with_real_sensors_runs_the_estimator_on_the_firmware_and_equals_the_host_run() {
+    real_sensors(PilLink::Uart);
+}
+
+#[test]
+#[ignore = "needs qemu-system-arm and the PIL firmware (cd benches/mcu && cargo build --release --bins); scripts/test-all.sh runs it"]
+fn pil_over_semihosting_with_real_sensors_runs_the_estimator_and_equals_the_host_run() {
+    real_sensors(PilLink::Semihost);
+}
+
+fn real_sensors(link: PilLink) {
     // scenario2-mocap.toml (IMU, motion capture, encoders, the core estimator) on ideal
     // actuators, where csmc-dob flies (docs/results.md), 2 s: the host sends the samples
     // (HIL_SENSOR + PIL_SENS), the firmware runs Estimator::step -> Controller::step.
@@ -176,7 +222,7 @@ fn pil_with_real_sensors_runs_the_estimator_on_the_firmware_and_equals_the_host_
     let v = Variant::CsmcDob;
     let mut host = Simulation::new(&sc, v).unwrap();
     let mut pil = Simulation::new(&sc, v).unwrap();
-    let fc = PilComputer::start_for(&pil, &PilOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+    let fc = PilComputer::start_for(&pil, &on(link)).unwrap_or_else(|e| panic!("{e}"));
     pil.set_flight_computer(Box::new(fc.clone()));
     let mut fixes = 0;
     while !host.finished() {
@@ -202,6 +248,17 @@ fn pil_with_real_sensors_runs_the_estimator_on_the_firmware_and_equals_the_host_
 #[test]
 #[ignore = "needs qemu-system-arm and the PIL firmware (cd benches/mcu && cargo build --release --bins); scripts/test-all.sh runs it"]
 fn missing_frames_trip_the_firmware_timeout_which_holds_the_last_command() {
+    missing_frames(PilLink::Uart);
+}
+
+#[test]
+#[ignore = "needs qemu-system-arm and the PIL firmware (cd benches/mcu && cargo build --release --bins); scripts/test-all.sh runs it"]
+fn missing_frames_over_semihosting_trip_the_firmware_timeout_which_holds_the_last_command() {
+    // The doorbell on UART0 is what the firmware waits for with its timeout.
+    missing_frames(PilLink::Semihost);
+}
+
+fn missing_frames(link: PilLink) {
     // Three step frames are never sent. The firmware's timeout (250 ms of emulated time, which
     // runs at wall-clock speed while it waits) answers each with its last good command, flagged
     // and counted, long before the host's 2 s resend: no resend, the vehicle keeps flying. 250 ms
@@ -213,7 +270,7 @@ fn missing_frames_trip_the_firmware_timeout_which_holds_the_last_command() {
     let opts = PilOptions {
         firmware_timeout: Duration::from_millis(250),
         drop_steps: vec![200, 400, 600],
-        ..PilOptions::default()
+        ..on(link)
     };
     let fc = PilComputer::start(sim.controller(), &opts).unwrap_or_else(|e| panic!("{e}"));
     sim.set_flight_computer(Box::new(fc.clone()));
@@ -258,8 +315,9 @@ fn host_prev_forces(sc: &Scenario, v: Variant, step: u64) -> [f32; 6] {
 #[ignore = "needs qemu-system-arm and the PIL firmware (cd benches/mcu && cargo build --release --bins); scripts/test-all.sh runs it"]
 fn campaign_pil_with_two_runs_equals_the_host_campaign() {
     // `mmuav-sim campaign --pil --runs 2` (two workers, one QEMU per run) on a small campaign
-    // of 0.5 s runs with faults, noise and offsets: runs.csv byte for byte the host campaign's,
-    // and pil.csv one row per run and controller with the firmware's counts.
+    // of 0.5 s runs with faults, noise and offsets, on either link (`--pil-link`): runs.csv byte
+    // for byte the host campaign's, and pil.csv one row per run and controller with the
+    // firmware's counts.
     let bin = env!("CARGO_BIN_EXE_mmuav-sim");
     let dir = std::env::temp_dir().join(format!("mmuav-pil-campaign-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
@@ -292,7 +350,7 @@ position = [[-0.2, 0.2], [-0.2, 0.2], [0.0, 0.0]]
         ),
     )
     .unwrap();
-    let run = |out: &str, pil: bool| {
+    let run = |out: &str, pil: Option<&str>| {
         let mut c = std::process::Command::new(bin);
         c.args([
             "campaign",
@@ -305,8 +363,8 @@ position = [[-0.2, 0.2], [-0.2, 0.2], [0.0, 0.0]]
         .arg("--out")
         .arg(dir.join(out))
         .arg("--no-plots");
-        if pil {
-            c.arg("--pil");
+        if let Some(link) = pil {
+            c.args(["--pil", "--pil-link", link]);
         }
         for k in [
             "SLURM_ARRAY_TASK_ID",
@@ -324,24 +382,28 @@ position = [[-0.2, 0.2], [-0.2, 0.2], [0.0, 0.0]]
             String::from_utf8_lossy(&o.stderr)
         );
     };
-    run("host", false);
-    run("pil", true);
+    run("host", None);
+    run("pil", Some("uart"));
+    run("pil-semihost", Some("semihost"));
     let read = |p: std::path::PathBuf| {
         std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
     };
-    assert_eq!(
-        read(dir.join("host/runs.csv")),
-        read(dir.join("pil/runs.csv"))
-    );
-    let pil = read(dir.join("pil/pil.csv"));
-    let rows: Vec<&str> = pil.lines().skip(1).collect();
-    assert_eq!(rows.len(), 4, "{pil}");
-    for r in rows {
-        let f: Vec<&str> = r.split(',').collect();
-        assert_eq!(f[3], "500", "{r}");
-        let max: u32 = f[6].parse().unwrap();
-        assert!(max > 1_000, "{r}");
-        assert_eq!(&f[9..12], ["0", "0", "0"], "{r}");
+    for pil_dir in ["pil", "pil-semihost"] {
+        assert_eq!(
+            read(dir.join("host/runs.csv")),
+            read(dir.join(pil_dir).join("runs.csv")),
+            "{pil_dir}"
+        );
+        let pil = read(dir.join(pil_dir).join("pil.csv"));
+        let rows: Vec<&str> = pil.lines().skip(1).collect();
+        assert_eq!(rows.len(), 4, "{pil}");
+        for r in rows {
+            let f: Vec<&str> = r.split(',').collect();
+            assert_eq!(f[3], "500", "{r}");
+            let max: u32 = f[6].parse().unwrap();
+            assert!(max > 1_000, "{r}");
+            assert_eq!(&f[9..12], ["0", "0", "0"], "{r}");
+        }
     }
     assert!(!dir.join("host/pil.csv").exists());
     let _ = std::fs::remove_dir_all(&dir);

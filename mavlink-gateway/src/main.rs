@@ -98,14 +98,17 @@ struct SitlArgs {
     #[arg(long)]
     duration: Option<f64>,
     /// Processor in the loop: the PIL firmware under qemu-system-arm (mps2-an386, Cortex-M4F)
-    /// computes every command (and, with real sensors, runs the estimator) over its emulated
-    /// UART. The controller's parameters are fixed when it starts (PARAM_SET is refused). Build
+    /// computes every command (and, with real sensors, runs the estimator) over the link
+    /// `--pil-link` names. The controller's parameters are fixed when it starts (PARAM_SET is refused). Build
     /// the firmware first: `cd benches/mcu && cargo build --release --bins`.
     #[arg(long)]
     pil: bool,
     /// The PIL firmware ELF (default: benches/mcu/target/thumbv7em-none-eabihf/release/pil).
     #[arg(long, requires = "pil")]
     pil_elf: Option<PathBuf>,
+    /// The PIL link: uart or semihost (as `mmuav-sim run --pil-link`).
+    #[arg(long, requires = "pil", default_value = "semihost")]
+    pil_link: mmuav_sim::pil::PilLink,
 }
 
 fn main() -> ExitCode {
@@ -201,6 +204,7 @@ fn sitl(a: SitlArgs) -> Result<(), String> {
         if let Some(e) = &a.pil_elf {
             o.elf = e.clone();
         }
+        o.link = a.pil_link;
         Some(vehicle.start_pil(&o)?)
     } else {
         None

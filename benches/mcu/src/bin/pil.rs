@@ -2,7 +2,9 @@
 //!
 //! `mmuav-sim run SCENARIO --controller V --pil` starts this firmware under
 //! `qemu-system-arm -machine mps2-an386 -icount shift=0` with UART0 on a socket and runs the
-//! plant in lockstep with it. Each control step the firmware reads one `PIL_IN` frame (the
+//! plant in lockstep with it (`--pil-link semihost`: the same frames over semihosting calls on
+//! QEMU's stdin and stdout, UART0 only the doorbell; see [`semihost`]; the link is chosen by the
+//! semihosting command line). Each control step the firmware reads one `PIL_IN` frame (the
 //! measurement, the reference, `dt`), runs `Controller::step` exactly as the flight MCU would,
 //! counts the step's instructions with SysTick (see `measure.rs`) and writes the command back
 //! (`HIL_ACTUATOR_CONTROLS` + `PIL_OUT`). Frames and their layout: `pil_wire.rs`,
@@ -130,6 +132,12 @@ mod uart {
         }
     }
 
+    /// The received byte, if there is one (does not wait).
+    pub fn try_read() -> Option<u8> {
+        // SAFETY: as in `init`.
+        unsafe { (read_volatile(STATE) & 0b10 != 0).then(|| read_volatile(DATA) as u8) }
+    }
+
     /// Sends bytes (waits while the transmitter is full).
     pub fn write(bytes: &[u8]) {
         for &b in bytes {
@@ -138,6 +146,162 @@ mod uart {
                 while read_volatile(STATE) & 0b01 != 0 {}
                 write_volatile(DATA, u32::from(b));
             }
+        }
+    }
+}
+
+/// The semihosting link (`--pil-link semihost`): the same MAVLink frames over QEMU's own stdin
+/// and stdout, read and written with the semihosting calls `SYS_READ` and `SYS_WRITE` on the
+/// `:tt` handles (QEMU maps them to its process's file descriptors 0 and 1; semihosting/
+/// arm-compat-semi.c, `SYS_OPEN`). A read returns whatever the host has written (a whole step's
+/// frames in one call), a write sends a whole frame: no per-byte trip through QEMU's main loop.
+///
+/// QEMU runs the call in the vCPU thread holding its big lock, so a read that waits for the host
+/// stops the emulated clock and the firmware's timeout cannot fire inside it. With a timeout
+/// (`PIL_INIT`'s word 4 non-zero) the host therefore rings a doorbell, one byte on UART0, after
+/// each of its writes from `PIL_READY` on; the firmware takes one doorbell before each read
+/// (waiting for it with the timeout at a frame's start, as the UART link waits for a byte), so
+/// the read finds the host's bytes there and returns at once.
+mod semihost {
+    use cortex_m_semihosting::syscall;
+    /// Receive buffer, bytes (a step's frames are at most 340: `HIL_SENSOR` and a full
+    /// `V2_EXTENSION`).
+    const RX: usize = 512;
+    /// `SYS_OPEN` modes: "r" and "w".
+    const MODE_R: usize = 0;
+    const MODE_W: usize = 4;
+
+    /// The open link.
+    pub struct Link {
+        fd_in: usize,
+        fd_out: usize,
+        buf: [u8; RX],
+        start: usize,
+        end: usize,
+        /// The host rings a doorbell before each read (set once `PIL_INIT` asked for a
+        /// timeout).
+        pub doorbell: bool,
+    }
+
+    /// Whether the semihosting command line (`-semihosting-config ...,arg=pil,arg=semihost`)
+    /// names this link.
+    pub fn requested() -> bool {
+        let mut cmd = [0u8; 128];
+        // SAFETY: SYS_GET_CMDLINE writes at most the length given, NUL-terminated.
+        let r = unsafe { syscall!(GET_CMDLINE, cmd.as_mut_ptr(), cmd.len() - 1) };
+        if r != 0 {
+            return false;
+        }
+        let end = cmd.iter().position(|b| *b == 0).unwrap_or(cmd.len());
+        cmd.get(..end)
+            .is_some_and(|c| c.split(|b| *b == b' ').any(|w| w == b"semihost"))
+    }
+
+    fn open(mode: usize) -> Option<usize> {
+        let name = b":tt\0";
+        // SAFETY: a NUL-terminated name and its length without the NUL.
+        let fd = unsafe { syscall!(OPEN, name.as_ptr(), mode, name.len() - 1) } as isize;
+        (fd >= 0).then_some(fd as usize)
+    }
+
+    impl Link {
+        /// Opens QEMU's stdin and stdout.
+        pub fn open() -> Option<Link> {
+            Some(Link {
+                fd_in: open(MODE_R)?,
+                fd_out: open(MODE_W)?,
+                buf: [0; RX],
+                start: 0,
+                end: 0,
+                doorbell: false,
+            })
+        }
+
+        /// The next byte of a frame's start, or `None` when `timer0`'s timeout fired before
+        /// the doorbell.
+        pub fn read_or_timeout(&mut self) -> Option<u8> {
+            if self.start >= self.end && self.doorbell {
+                super::uart::read_or_timeout()?;
+            }
+            Some(self.read_after_doorbell())
+        }
+
+        /// The next byte (waits for it).
+        pub fn read(&mut self) -> u8 {
+            if self.start >= self.end && self.doorbell {
+                super::uart::read();
+            }
+            self.read_after_doorbell()
+        }
+
+        /// The next byte: `SYS_READ` when the buffer is empty (it waits for the host). The end
+        /// of the host's stream (the simulator is gone) ends the run.
+        fn read_after_doorbell(&mut self) -> u8 {
+            if self.start >= self.end {
+                // SAFETY: SYS_READ writes at most `RX` bytes into the buffer and returns the
+                // number of bytes it did not read.
+                let left = unsafe { syscall!(READ, self.fd_in, self.buf.as_mut_ptr(), RX) };
+                if left >= RX {
+                    super::out::exit(false)
+                }
+                self.start = 0;
+                self.end = RX - left;
+                // Doorbells of writes this read also returned (a resend that came while a frame
+                // was incomplete) are dropped, so each later read waits for its own.
+                if self.doorbell {
+                    while super::uart::try_read().is_some() {}
+                }
+            }
+            let b = self.buf.get(self.start).copied().unwrap_or(0);
+            self.start += 1;
+            b
+        }
+
+        /// Sends bytes (one `SYS_WRITE`).
+        pub fn write(&mut self, bytes: &[u8]) {
+            // SAFETY: SYS_WRITE reads `bytes.len()` bytes from `bytes`.
+            let _ = unsafe { syscall!(WRITE, self.fd_out, bytes.as_ptr(), bytes.len()) };
+        }
+    }
+}
+
+/// The link the firmware talks over: UART0, or semihosting (with UART0 as its doorbell). One
+/// instance, in the link's state (no boxing on this target).
+#[allow(clippy::large_enum_variant)]
+enum Port {
+    Uart,
+    Semihost(semihost::Link),
+}
+
+impl Port {
+    /// The next byte of a frame's start, or `None` when `timer0`'s timeout fired first.
+    fn read_or_timeout(&mut self) -> Option<u8> {
+        match self {
+            Port::Uart => uart::read_or_timeout(),
+            Port::Semihost(l) => l.read_or_timeout(),
+        }
+    }
+
+    /// The next byte (waits for it).
+    fn read(&mut self) -> u8 {
+        match self {
+            Port::Uart => uart::read(),
+            Port::Semihost(l) => l.read(),
+        }
+    }
+
+    /// Sends bytes.
+    fn write(&mut self, bytes: &[u8]) {
+        match self {
+            Port::Uart => uart::write(bytes),
+            Port::Semihost(l) => l.write(bytes),
+        }
+    }
+
+    /// From `PIL_READY` on, with a timeout: the semihosting link waits for the host's doorbell.
+    fn set_doorbell(&mut self, on: bool) {
+        if let Port::Semihost(l) = self {
+            l.doorbell = on;
         }
     }
 }
@@ -225,9 +389,9 @@ unsafe fn DefaultHandler(irqn: i16) {
     }
 }
 
-/// Counters of the link.
-#[derive(Default)]
+/// The port and the counters of the link.
 struct Link {
+    port: Port,
     seq: u8,
     frame_errors: u32,
     held: u32,
@@ -263,7 +427,7 @@ impl Link {
     fn read_frame(&mut self, raw: &mut MAVLinkV2MessageRaw) -> Frame {
         let buf = raw.as_mut_slice();
         loop {
-            let Some(b) = uart::read_or_timeout() else {
+            let Some(b) = self.port.read_or_timeout() else {
                 timer0::stop();
                 return Frame::Timeout;
             };
@@ -274,12 +438,12 @@ impl Link {
         }
         buf[0] = STX;
         for b in buf[1..=HEADER].iter_mut() {
-            *b = uart::read();
+            *b = self.port.read();
         }
         let len = usize::from(buf[1]);
         let end = 1 + HEADER + len + 2;
         for b in buf[1 + HEADER..end].iter_mut() {
-            *b = uart::read();
+            *b = self.port.read();
         }
         // A whole frame: no timeout until the next reply re-arms it.
         timer0::stop();
@@ -350,7 +514,7 @@ impl Link {
             c.copy_from_slice(&crc);
         }
         if let Some(bytes) = buf.get(..end + 2) {
-            uart::write(bytes);
+            self.port.write(bytes);
         }
     }
 
@@ -497,7 +661,25 @@ fn run(timer: &Timer, cal: &measure::Calibration, painted: usize) -> ! {
     } = state;
     let mut painted = painted;
     let mut init_high_water: Option<usize> = None;
-    let mut link = Link::default();
+    // The link the host started QEMU for (its semihosting command line).
+    let port = if semihost::requested() {
+        match semihost::Link::open() {
+            Some(l) => Port::Semihost(l),
+            None => out::exit(false),
+        }
+    } else {
+        Port::Uart
+    };
+    let mut link = Link {
+        port,
+        seq: 0,
+        frame_errors: 0,
+        held: 0,
+        duplicates: 0,
+        bytes_in: 0,
+        timeouts: 0,
+        timeout_us: 0,
+    };
     let mut steps: u32 = 0;
     let mut raw = MAVLinkV2MessageRaw::new();
     link.send(&wire::frame(wire::ID_HELLO, 0, &[]));
@@ -564,6 +746,7 @@ fn run(timer: &Timer, cal: &measure::Calibration, painted: usize) -> ! {
                 params.len = 0;
                 params.overflow = false;
                 link.send(&wire::frame(wire::ID_READY, 0, &words));
+                link.port.set_doorbell(link.timeout_us > 0);
             }
             Frame::Array(m) if m.kind == wire::ID_IN => {
                 let (Some(c), Some(s)) = (ctrl.as_mut(), wire::parse_step_in(&m)) else {
