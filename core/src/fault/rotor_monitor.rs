@@ -37,10 +37,21 @@
 //! best match passing a test, with `delta_i >= max(l_min F_bar_i, delta_min)` (`F_bar` the
 //! commanded force through the same lag `1/k`, `delta_min` a quarter of the hover force of
 //! one rotor; with the column taken as `a_i e_i`, `delta_i` is in units of the modelled
-//! force). Its effectiveness estimate is `e_i' = e_i (1 - delta_inf / F_i)` with `F_i` the
-//! force commanded now and `delta_inf = delta_i + delta_i_dot / k` the value the residual is
-//! rising to behind its lag (exact for a step loss); below [`FAILED_BELOW`] the rotor counts
-//! as failed (`e = 0`). After a decision the monitor holds off for [`HOLD_OFF_S`] while the loop settles, then watches the other rotors;
+//! force). The residual is the lost force seen through the observer's lag: per step
+//! `delta_k - delta_{k-1} = k dt (x_k - delta_{k-1})` with `x_k = (1 - e_i') F_i,k` the force
+//! lost during step `k` (`F_i,k` the force the stated actuators apply then, `e_i'` the rotor's
+//! true share). Inverting the lag, `x_k = delta_{k-1} + (delta_k - delta_{k-1}) / (k dt)`, and
+//! summed over the persistence window (the `N` steps from the candidate's onset to the
+//! decision) the differences telescope:
+//!
+//! `e_i' = e_i (1 - L / S_F)`, `L = sum delta_{k-1} + (delta_N - delta_0) / (k dt)`, `S_F = sum F_i,k`,
+//!
+//! exact for any loss behind the lag, whatever the force does meanwhile. A single step's
+//! `x_k` would be the same formula at `N = 1`, but it multiplies the residual's own step noise
+//! by `1 / (k dt) = 20`: with the estimator in the loop the velocity estimate steps at every
+//! position fix (100 Hz motion capture), and one such step read as lost thrust declared a rotor
+//! at half thrust failed (`x` 9.6 N of 12.2 N, SITL on the real actuators); over the window the
+//! step counts once in `N = 21`. Below [`FAILED_BELOW`] the rotor counts as failed (`e = 0`). After a decision the monitor holds off for [`HOLD_OFF_S`] while the loop settles, then watches the other rotors;
 //! after a rotor has been declared failed it decides nothing more (one rotor out is what a
 //! hexacopter survives; a second decision there would rest on residuals of a vehicle already
 //! outside its model, e.g. one that cannot hover).
@@ -53,6 +64,7 @@
 
 use crate::allocation::RotorAllocator;
 use crate::control::observer::DisturbanceObserver;
+use crate::math::clamp;
 use crate::params::PhysicalParams;
 use libm::{fabsf, sqrtf};
 
@@ -96,6 +108,17 @@ pub struct MonitorReading {
     pub best: Option<(usize, f32, f32)>,
 }
 
+/// The persistence window's sums for the candidate's effectiveness estimate (module doc).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct Window {
+    /// `sum delta_{k-1}` per test, N.
+    delta_sum: [f32; 2],
+    /// `delta_0`, the residual the step before the onset, per test, N.
+    delta_0: [f32; 2],
+    /// `sum F_i,k`, N.
+    force_sum: f32,
+}
+
 /// The rotor monitor. See the module doc.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RotorMonitor {
@@ -107,6 +130,9 @@ pub struct RotorMonitor {
     f_now: [f32; 6],
     /// Last step's `delta_i` of the two tests (whole column, torque part).
     delta_prev: [[f32; 6]; 2],
+    /// The candidate's window sums of the two tests: `sum delta_{k-1}` and `delta_0`, and
+    /// `sum F_i,k` (module doc, the effectiveness estimate).
+    window: Window,
     baseline: [f32; 4],
     started: bool,
     clock: f32,
@@ -145,6 +171,7 @@ impl RotorMonitor {
             f_bar: [0.0; 6],
             f_now: [0.0; 6],
             delta_prev: [[0.0; 6]; 2],
+            window: Window::default(),
             baseline: [0.0; 4],
             started: false,
             clock: 0.0,
@@ -285,8 +312,24 @@ impl RotorMonitor {
         let hit = hit.filter(|_| self.clock >= self.hold_until && !failed_before);
         match (hit, self.candidate) {
             (Some((i, _, _, _)), Some((j, _))) if i == j => {}
-            (Some((i, _, _, _)), _) => self.candidate = Some((i, self.clock)),
+            (Some((i, _, _, _)), _) => {
+                self.candidate = Some((i, self.clock));
+                let i = i.min(5);
+                self.window = Window {
+                    delta_sum: [0.0; 2],
+                    delta_0: [delta_prev[0][i], delta_prev[1][i]],
+                    force_sum: 0.0,
+                };
+            }
             (None, _) => self.candidate = None,
+        }
+        if let Some((i, _)) = self.candidate {
+            // `x_k` pairs the residual's step with the force applied during it (`f_now`, set
+            // by the last `update`).
+            let i = i.min(5);
+            self.window.delta_sum[0] += delta_prev[0][i];
+            self.window.delta_sum[1] += delta_prev[1][i];
+            self.window.force_sum += self.f_now[i];
         }
         if self.candidate.is_none() {
             let a = if self.cfg.baseline_s > 0.0 {
@@ -308,18 +351,17 @@ impl RotorMonitor {
         // `min` only restates what the search guarantees (rotor < 6, test < 2), without a
         // bounds check (the firmware has no panic path).
         let (i, test) = (i.min(5), test.min(1));
-        // The residual still rises towards its final value through the lag 1/k: extrapolate
-        // it (`delta + delta_dot / k`, exact for a step behind a first-order lag) and compare
-        // with the force commanded now.
+        // The lost force over the window, the lag inverted (module doc), against the force
+        // applied over it.
         let kd = DisturbanceObserver::<1>::effective_gain(self.cfg.kappa, dt) * dt;
+        let w = &self.window;
         let lost = if kd > 0.0 {
-            delta + (delta - delta_prev[test][i]) / kd
+            w.delta_sum[test] + (delta - w.delta_0[test]) / kd
         } else {
-            delta
+            w.delta_sum[test]
         };
-        let lost = lost.max(delta).min(self.f_now[i].max(delta));
-        let est = if self.f_now[i] > 0.0 {
-            e[i] * (1.0 - lost / self.f_now[i])
+        let est = if w.force_sum > 0.0 && lost.is_finite() {
+            e[i] * (1.0 - clamp(lost / w.force_sum, 0.0, 1.0))
         } else {
             0.0
         };
@@ -490,6 +532,65 @@ mod tests {
         for _ in 0..2000 {
             assert_eq!(rig.step(dt, &cmd, &actual, [0.0; 4]), None);
         }
+    }
+
+    /// Half a rotor found as half when the measured vertical velocity steps at every position
+    /// fix (100 Hz, as the estimator's output does when a fix is fused: piecewise constant,
+    /// 5 mm/s standard deviation, the size of the motion-capture estimate's velocity error) and
+    /// the forces swing at 5 Hz (a loop with the rotor lag, as csmc-dob flies the SITL): the
+    /// estimate over the persistence window. Read off one step, the lag inverted at that
+    /// step, a fix's step counts 20-fold and the rotor was declared failed.
+    #[test]
+    fn half_a_rotor_is_half_with_stepping_velocity_and_swinging_forces() {
+        let dt = 1e-3;
+        let mut worst = 0.0f32;
+        for seed in 0..20u32 {
+            let mut rig = Rig::new();
+            let hover = hover(&rig.p);
+            let mut lcg = 12345u32.wrapping_add(seed.wrapping_mul(2654435761));
+            let mut noise = || {
+                lcg = lcg.wrapping_mul(1664525).wrapping_add(1013904223);
+                // uniform in [-1, 1), times sqrt(3) for unit variance
+                ((lcg >> 8) as f32 / (1u32 << 24) as f32 * 2.0 - 1.0) * 1.732
+            };
+            let mut offset = 0.0f32;
+            let mut found = None;
+            for k in 0..1500 {
+                let t = k as f32 * dt;
+                let swing = 3.0 * libm::sinf(2.0 * core::f32::consts::PI * 5.0 * t);
+                let cmd: [f32; 6] =
+                    core::array::from_fn(|i| hover[i] + if i % 2 == 0 { swing } else { -swing });
+                let mut actual = cmd;
+                if k >= 1000 {
+                    actual[0] *= 0.5;
+                }
+                if k % 10 == 0 {
+                    offset = 0.005 * noise();
+                }
+                // the monitor reads the true velocity plus the estimate's error
+                let truth = rig.v;
+                rig.v[3] += offset;
+                let g = rig.g();
+                let det = rig.mon.assess(dt, &rig.v, &g, &rig.al);
+                let u = rig.al.forward(&cmd);
+                let f = [0.0, 0.0, 0.0, -rig.p.g];
+                rig.mon.update(dt, &rig.v, &f, &g, &u, &cmd);
+                rig.v = truth;
+                let ua = RotorAllocator::new(&rig.p).forward(&actual);
+                for m in 0..4 {
+                    rig.v[m] += dt * (f[m] + g[m] * ua[m]);
+                }
+                if let Some(d) = det {
+                    assert!(k >= 1000, "seed {seed}: a decision before the fault: {d:?}");
+                    found = Some(d);
+                    break;
+                }
+            }
+            let d = found.unwrap_or_else(|| panic!("seed {seed}: half a rotor not found"));
+            assert_eq!(d.rotor, 0);
+            worst = worst.max((d.effectiveness - 0.5).abs());
+        }
+        assert!(worst < 0.1, "worst effectiveness error {worst}");
     }
 
     /// Table 1's channel faults and a mass change are not rotor losses: a step loss of 25 %
