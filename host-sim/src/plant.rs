@@ -521,7 +521,7 @@ pub fn derivative(
     let mut vel = s.velocity;
     let mut att_rate = s.attitude_rate;
     if sw.ground && s.position[2] <= 0.0 && z_dd <= 0.0 {
-        // Resting on the ground: the contact force cancels what would push the vehicle down,
+        // Resting on the ground ([`rests_on_ground`]): the contact force cancels what would push the vehicle down,
         // and friction with the ground holds it in place.
         z_dd = 0.0;
         x_dd = 0.0;
@@ -538,6 +538,34 @@ pub fn derivative(
         joint: s.joint_rate,
         joint_rate: q_dd,
     }
+}
+
+/// The vertical acceleration `z_ddot` of (1) without the ground contact, m/s^2 ([`derivative`]
+/// computes the same with the trigonometry it already has).
+fn free_vertical_acceleration(
+    p: &PlantParams,
+    sw: &ModelSwitches,
+    s: &PlantState,
+    u: &PlantInput,
+    d: &Disturbance,
+) -> f64 {
+    let g = if sw.gravity { p.g } else { 0.0 };
+    // the operations of (1) in derivative's order (the same bits)
+    let a = u.u[3] / p.total_mass();
+    s.attitude[1].cos() * s.attitude[0].cos() * a - g + d[3]
+}
+
+/// True when the vehicle rests on the ground plane: on it (`z <= 0`) and not lifted by the
+/// thrust (`z_ddot <= 0` without the contact). The contact and the friction then hold it still:
+/// [`derivative`] gives it no motion, and [`rk4_step`] no velocity or angular rate either.
+pub fn rests_on_ground(
+    p: &PlantParams,
+    sw: &ModelSwitches,
+    s: &PlantState,
+    u: &PlantInput,
+    d: &Disturbance,
+) -> bool {
+    sw.ground && s.position[2] <= 0.0 && free_vertical_acceleration(p, sw, s, u, d) <= 0.0
 }
 
 /// Error of the plant integration.
@@ -584,6 +612,15 @@ pub fn rk4_step(
     if sw.ground && out.position[2] < 0.0 {
         out.position[2] = 0.0;
         out.velocity[2] = out.velocity[2].max(0.0);
+    }
+    // At rest on the ground the vehicle does not move, and its state says so: without this the
+    // velocity and the angular rates it touched down with stayed in the state (the derivative
+    // holds the position and attitude still, not the rates), and the simulated gyro read the
+    // touchdown's rate for as long as the vehicle stood there (0.6 rad/s after a landing on the
+    // real actuators: the estimate's tilt walked 0.7 rad within 4 s of the disarm).
+    if rests_on_ground(p, sw, &out, u, &dist(t + h)) {
+        out.velocity = [0.0; 3];
+        out.attitude_rate = [0.0; 3];
     }
     out
 }
@@ -814,6 +851,28 @@ mod tests {
         }
         assert_eq!(s.position, [0.0; 3]);
         assert_eq!(s.velocity[2], 0.0);
+        // A touchdown with a horizontal velocity and angular rates: at rest, the state has
+        // neither (the IMU reads its rates off the state).
+        let mut landing = PlantState {
+            position: [0.0, 0.0, 0.001],
+            velocity: [0.3, -0.2, -0.4],
+            attitude_rate: [0.6, -0.5, 0.1],
+            ..Default::default()
+        };
+        for k in 0..20 {
+            landing = rk4_step(
+                &p,
+                &sw,
+                &landing,
+                &PlantInput::default(),
+                k as f64 * 1e-3,
+                1e-3,
+                &no_dist,
+            );
+        }
+        assert_eq!(landing.position[2], 0.0);
+        assert_eq!(landing.velocity, [0.0; 3]);
+        assert_eq!(landing.attitude_rate, [0.0; 3]);
         // Thrust above weight lifts it off.
         let u = PlantInput {
             u: [0.0, 0.0, 0.0, 1.2 * hover_thrust(&p)],
