@@ -7,7 +7,9 @@ motion capture and the core's estimator in the loop. Bounds, and where they come
 
 - IMU at rest and at hover: the specific force is +g up, i.e. HIGHRES_IMU.zacc = -g (FRD), within
   0.8 m/s^2 (4 sigma of the accelerometer's 0.196 m/s^2 turn-on bias, PX4's Gazebo iris);
-  gyro within 0.035 rad/s (4 sigma of its 0.0087 rad/s turn-on bias); means over the window.
+  gyro within 0.035 rad/s of the true body rates HIL_STATE_QUATERNION carries (4 sigma of its
+  0.0087 rad/s turn-on bias: on the real actuators the hover is not still, the attitude swings by
+  a few hundredths of a radian, so the rates are not zero); means over the window.
 - Estimate against HIL_STATE_QUATERNION at hover: tilt 0.08 rad (the estimator's tilt error on
   mocap is 21 mrad RMS, set by the unobservable accelerometer bias: docs/results.md, "The
   estimator"; 0.196 / 9.81 = 20 mrad per sigma, 4 sigma), yaw 0.02 rad (mocap heading 2 mrad);
@@ -121,14 +123,20 @@ def mean(xs):
     return sum(xs) / len(xs)
 
 
-def check_imu(imus, what):
+def check_imu(msgs, what):
+    imus = [m for m in msgs if m.get_type() == "HIGHRES_IMU"]
     assert len(imus) > 20, what
     for m in imus:
         # acc and gyro updated, no magnetometer / barometer / thermometer modelled
         assert m.fields_updated == 0b11_1111, (what, m.fields_updated)
     acc = [mean([getattr(m, f) for m in imus]) for f in ("xacc", "yacc", "zacc")]
-    gyro = [mean([getattr(m, f) for m in imus]) for f in ("xgyro", "ygyro", "zgyro")]
     assert abs(acc[2] + G) < 0.8 and abs(acc[0]) < 0.8 and abs(acc[1]) < 0.8, (what, acc)
+    # the gyro's error: against the true body rates (FRD both) sent at the same simulation time
+    truth = {m.time_usec: m for m in msgs if m.get_type() == "HIL_STATE_QUATERNION"}
+    both = [(m, truth[m.time_usec]) for m in imus if m.time_usec in truth]
+    assert len(both) > 20, (what, len(both))
+    gyro = [mean([getattr(m, f) - getattr(h, t) for m, h in both])
+            for f, t in (("xgyro", "rollspeed"), ("ygyro", "pitchspeed"), ("zgyro", "yawspeed"))]
     assert all(abs(w) < 0.035 for w in gyro), (what, gyro)
     # not a constant: the IMU has white noise (1.86e-3 m/s^2/sqrt(Hz) at 1 kHz: 0.06 m/s^2)
     assert len({round(m.zacc, 6) for m in imus}) > len(imus) // 2, what
@@ -181,7 +189,7 @@ def test_streams_of_the_real_vehicle_on_the_ground_and_at_hover(link):
     assert 40 <= rate["HIGHRES_IMU"] <= 60, rate
     assert 24 <= rate["ODOMETRY"] <= 36, rate
     assert 40 <= rate["HIL_STATE_QUATERNION"] <= 60, rate
-    check_imu([m for m in msgs if m.get_type() == "HIGHRES_IMU"], "on the ground")
+    check_imu(msgs, "on the ground")
     check_estimate(msgs, "on the ground")
     hil = [m for m in msgs if m.get_type() == "HIL_STATE_QUATERNION"][-1]
     assert abs(hil.alt - 488_000) < 20 and abs(hil.zacc) < 50, hil  # at rest on the ground
@@ -194,7 +202,7 @@ def test_streams_of_the_real_vehicle_on_the_ground_and_at_hover(link):
     msgs = link.collect(window, STREAMS, keep)
     att = check_estimate(msgs, "at hover")
     assert all(h.alt > 489_500 for _, h in att), "in the air (truth)"
-    check_imu([m for m in msgs if m.get_type() == "HIGHRES_IMU"], "at hover")
+    check_imu(msgs, "at hover")
     # the estimate is not the truth copied: the two differ by the estimator's error
     assert any(abs(a.roll - euler(h.attitude_quaternion)[0]) > 1e-5 for a, h in att)
 

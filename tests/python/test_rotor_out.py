@@ -110,7 +110,7 @@ def test_motor_off_at_hover_is_detected_held_and_landed(link):
     pos = [x for x in msgs if x.get_type() == "LOCAL_POSITION_NED"]
     att = [x for x in msgs if x.get_type() == "ATTITUDE"]
     assert len(pos) > 100 and len(att) > 100
-    assert pos[-1].time_boot_ms / 1e3 - t_fail > 15.0, "20 s of hold were not covered"
+    assert pos[-1].time_boot_ms / 1e3 - t_fail > 15.0, ("20 s of hold were not covered", texts)
     alt_err = max(abs(p.z - z0) for p in pos)
     horiz_err = max(math.hypot(p.x - x0, p.y - y0) for p in pos)
     after = [a for a in att if a.time_boot_ms / 1e3 >= t_fail + TRANSIENT_S]
