@@ -167,3 +167,63 @@ fn csmc_dob_and_pt2fasmc_fly_scenario2_mocap() {
         println!("{v} on scenario2-mocap: flies, increment energy U1..U3 {ie}");
     }
 }
+
+/// The input-gain ratios `g_hat_m / g_hat_m(0)` of one PT2FASMC run of `sc`, every step:
+/// (time, ratios).
+fn ratios(sc: &Scenario) -> Vec<(f64, [f32; 6])> {
+    let mut sim = Simulation::new(sc, Variant::Pt2fasmc).unwrap();
+    let mut out = Vec::new();
+    let mut g0 = None;
+    while !sim.finished() && sim.diverged().is_none() {
+        let r = *sim.step();
+        let g = r.command.diag.g_hat;
+        let g0 = *g0.get_or_insert(g);
+        out.push((r.t, std::array::from_fn(|i| g[i] / g0[i])));
+    }
+    assert!(sim.diverged().is_none(), "diverged: {:?}", sim.diverged());
+    out
+}
+
+/// The smallest and largest ratio of channel `m` over `[a, b)` s.
+fn ratio_range(run: &[(f64, [f32; 6])], m: usize, a: f64, b: f64) -> (f32, f32) {
+    run.iter()
+        .filter(|(t, _)| (a..b).contains(t))
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), (_, r)| {
+            (lo.min(r[m]), hi.max(r[m]))
+        })
+}
+
+/// Issue 18's central problem: on the real actuators the input-gain laws must learn faults and
+/// not the rotor lag. With the laws on the surfaces with the lag's part taken out
+/// (`mmuav_core::control::lag_surface`, rule 9) and the rotors' observers on the command (rule
+/// 10): in a quiet hover at 5 m on the real actuators (true state; `rotor-out-mocap.toml`
+/// without its fault and sensors) the roll and pitch ratios stay within 5 % of 1 for 10 s
+/// (before: pitch 0.33 within 0.24 s); along Scenario 2 the pitch ratio stays within
+/// [0.9, 1.2] until U2's 25 % loss at 10 s (before: down to 0.32) and then learns it: below
+/// 0.8 within 5 s (measured 0.73; the ideal vehicle's run reaches 0.79 at 12 s).
+#[test]
+fn pt2fasmc_ratios_learn_the_pitch_fault_and_not_the_rotor_lag() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let mut hover = Scenario::load(root.join("scenarios/rotor-out-mocap.toml")).unwrap();
+    hover.rotor_faults.clear();
+    hover.sensors = Scenario::load(root.join("scenarios/scenario2-real-actuators.toml"))
+        .unwrap()
+        .sensors;
+    hover.duration_s = 10.0;
+    let h = ratios(&hover);
+    for m in [0, 1] {
+        let (lo, hi) = ratio_range(&h, m, 0.0, 10.0);
+        println!("hover, channel {m}: ratio in [{lo}, {hi}]");
+        assert!(lo >= 0.95 && hi <= 1.05, "hover, channel {m}: [{lo}, {hi}]");
+    }
+    let sc = Scenario::load(root.join("scenarios/scenario2-real-actuators.toml")).unwrap();
+    let run = ratios(&sc);
+    let (lo, hi) = ratio_range(&run, 1, 0.0, 10.0);
+    let (lo_fault, _) = ratio_range(&run, 1, 10.0, 15.0);
+    println!("scenario 2, pitch: [{lo}, {hi}] before the fault, down to {lo_fault} after");
+    assert!(
+        lo >= 0.9 && hi <= 1.2,
+        "pitch before its fault: [{lo}, {hi}]"
+    );
+    assert!(lo_fault < 0.8, "pitch after its 25 % loss: {lo_fault}");
+}

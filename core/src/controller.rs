@@ -42,6 +42,7 @@ use crate::allocation::RotorAllocator;
 use crate::control::actuator_model::{ActuatorInput, ActuatorModel};
 use crate::control::adaptive::{AdaptiveModel, ChannelEstimate};
 use crate::control::design::{design, Design, LoopGains};
+use crate::control::lag_surface::LagSurface;
 use crate::control::multirate::Schedule;
 use crate::control::observer::DisturbanceObserver;
 use crate::control::virtual_control::CommandFilter;
@@ -87,6 +88,9 @@ pub struct Controller {
     /// observers, the adaptive laws and the rotor monitor take as the applied input. The
     /// identity on the ideal vehicle.
     act: ActuatorModel,
+    /// The stated actuators' part of each surface ([`crate::control::lag_surface`]), taken out
+    /// of `s` before the adaptive laws read it; 0 (and not run) on the ideal vehicle.
+    lag: LagSurface,
 }
 
 /// The control period the first loop design assumes (1 kHz); [`Controller::step`] redoes the
@@ -153,6 +157,7 @@ impl Controller {
             ft: fault_tolerance::FaultTolerance::new(RotorMonitor::new(p, &cfg.fdi)),
             schedule: Self::schedule_of(cfg),
             act: ActuatorModel::new(&cfg.bounds, DESIGN_DT0),
+            lag: LagSurface::new(),
         })
     }
 
@@ -441,6 +446,7 @@ impl Controller {
             f.reset();
         }
         self.tau_prev = [0.0; 2];
+        self.lag.reset();
     }
 
     fn log_transitions(&mut self, now: Status) {

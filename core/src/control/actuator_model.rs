@@ -19,9 +19,13 @@
 //! gain laws correlate `s` with a regressor of the wrong phase. The standard remedy is the
 //! actuator in the nominal model (a disturbance observer whose nominal plant includes the
 //! actuator; Ioannou and Sun, *Robust Adaptive Control*, ch. 8: the regressor is what multiplies
-//! the unknown parameter): observer, adaptive laws and rotor monitor read the *modelled applied*
-//! input `u_k`. This is a model of the stated vehicle (the designer's `VB_TAU_UP`,
-//! `VB_TAU_DOWN`, `VB_TAU_ARM`, `VB_DELAY`), not a tuning.
+//! the unknown parameter): the adaptive laws' regressors, the arm's observer and the rotor
+//! monitor read the *modelled applied* input `u_k`. The observers of `U1..U4` read the command
+//! (rule 10 of [`crate::control::design`]: as the classical disturbance observer they
+//! compensate the rotors' lag), and the lag error they leave in the surfaces is taken out
+//! before the laws read them ([`crate::control::lag_surface`], rule 9). This is a model of the
+//! stated vehicle (the designer's `VB_TAU_UP`, `VB_TAU_DOWN`, `VB_TAU_ARM`, `VB_DELAY`), not
+//! a tuning.
 //!
 //! It is the same model as the simulator's actuators (`host-sim/src/actuators.rs`) without the
 //! faults and limits the controller cannot know. With every time constant and the delay 0 the

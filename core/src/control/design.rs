@@ -37,10 +37,8 @@
 //!    eta`; we give the noise part the share `S = 1/2` of that budget (the other half to the
 //!    observer's lag on a changing disturbance). The lag does not bound `kappa` (an earlier
 //!    rule `kappa' <= omega_max` did, and measured worse): the observer is not an integrator
-//!    loop behind the actuator. Where it reads the modelled applied input (the fuzzy
-//!    variants, [`crate::control::actuator_model`]) the actuator is in its model and the
-//!    estimate does not feed back through the lag; where it reads the command (csmc-dob) it is
-//!    the classical disturbance observer with the nominal plant `P_n` and the filter
+//!    loop behind the actuator. The observers of `U1..U4` read the command (rule 10): the
+//!    classical disturbance observer with the nominal plant `P_n` and the filter
 //!    `Q = kappa/(s + kappa)`, robustly stable against the multiplicative actuator error
 //!    `Delta = e^(-sT)/(1 + s tau) - 1` when `sup |Delta Q| < 1` (small gain; e.g. Sariyildiz
 //!    and Ohnishi, *Stability and robustness of disturbance-observer-based motion control
@@ -78,8 +76,30 @@
 //!    without lag, and for Table 4's gains at the stated vehicle (`k/phi = 20` below the
 //!    corner), so only `csmc`'s Theorem-1 gains (`k/phi` up to 940 1/s) are moved.
 //!
+//! 9. Input-gain laws under a stated lag (issue 18; [`crate::control::lag_surface`]): where
+//!    the stated actuators are not instant, every adaptive law of the fuzzy variants on the
+//!    surfaces of `U1..U4` and the joints reads `s_hat = s - s_L` instead of `s`, with `s_L`
+//!    the response of the surface dynamics to the known lag error `g_hat (U - U_a)` (the arm:
+//!    `B_hat (tau - tau_a)`) minus the part the observer estimates (its low-pass at `kappa`).
+//!    `s_hat` obeys the ideal vehicle's surface dynamics, so (71)'s derivation holds and the
+//!    lag error is not learnt as a loss of gain; a fault enters `s_hat` as before. No new
+//!    gain: `k`, `phi'`, `kappa'`, `g_hat`, `B_hat` are the laws' own. Instant actuators:
+//!    `s_L = 0`, not run (bit for bit). `U5, U6` have no actuator of their own: unchanged.
+//! 10. Observer inputs (issue 18, every variant with an observer): the observers of
+//!     `U1..U4` read the command (rule 4: the classical disturbance observer, which compensates
+//!     the rotors' lag within its bandwidth), the arm's the modelled applied torque. **Chosen
+//!     by measurement, not derived** (docs/paper-mapping.md): with the estimator in the loop
+//!     the arm's observer on the command oscillates and shakes the body (csmc-dob on
+//!     `scenario2-mocap`, RMS over 1-5 s: `s_q1` 0.37 rad/s on the command, 0.013 on the
+//!     applied torque; `s_theta` 0.90 and 0.24), although the small-gain bound of rule 4
+//!     holds there (0.66 with the 20 Hz joint-rate filter at `kappa' = 85`); with the
+//!     rotors' observers on the applied input the fuzzy variants' loop is poorly damped on
+//!     the real actuators (x ISE after 5 s 0.032 against 3.5e-5). Instant actuators: applied =
+//!     command (bit for bit).
+//!
 //! Every quantity is computed in `f32` from the stated bounds; nothing here was fitted to a
-//! simulated outcome. Derivation and numbers: `docs/paper-mapping.md`, "Loop design".
+//! simulated outcome (rule 10's choice of input is the exception, stated there). Derivation
+//! and numbers: `docs/paper-mapping.md`, "Loop design".
 
 use crate::params::Gains;
 pub use crate::params::{SensorNoise, VehicleBounds};

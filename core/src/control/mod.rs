@@ -12,6 +12,8 @@
 //!   estimates and their laws in staggered groups, one group per step.
 //! - [`actuator_model`]: the controller's copy of the stated actuators (ours): the applied
 //!   input the observers and adaptive laws read.
+//! - [`lag_surface`]: the stated actuators' lag taken out of the surfaces the adaptive laws
+//!   read (ours).
 //! - [`design`]: the loop design from the vehicle's stated noise, lags and delay (ours).
 //!
 //! Each module opens with its equations. None of them knows the controller: what they use is below them:
@@ -21,6 +23,7 @@ pub mod actuator_model;
 pub mod adaptive;
 pub mod csmc;
 pub mod design;
+pub mod lag_surface;
 pub mod multirate;
 pub mod observer;
 pub mod sliding;

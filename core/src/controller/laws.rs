@@ -19,6 +19,8 @@ use super::{neutral_channel, Controller, VirtualControlTap};
 use crate::control::actuator_model::ActuatorInput;
 use crate::control::adaptive::ChannelEstimate;
 use crate::control::csmc::{arm_torque, desired_acceleration, divide_gain};
+use crate::control::lag_surface::LagInput;
+use crate::control::observer::DisturbanceObserver;
 use crate::control::sliding::{boundary_distance, wrap_angle, SlidingState, SlidingSurface};
 use crate::control::virtual_control::{attitude_from_virtual_sc, virtual_from_attitude_sc};
 use crate::math::clamp;
@@ -118,16 +120,14 @@ impl Controller {
             &applied.forces,
             &mut status,
         );
-        // The observer is built on the model the law uses (observer.rs, paper-notes item 11):
-        // the fuzzy variants' model `F_hat + g_hat U` learns `g_hat` against the applied input,
-        // so their observer reads the applied input too; csmc-dob's nominal model (23) knows no
-        // actuator, and its observer on the command is the classical disturbance observer, which
-        // compensates the actuator's lag within its bandwidth (crate::control::design, rule 4).
-        let obs_input = if self.variant.uses_fuzzy() {
-            (applied_u, applied.tau)
-        } else {
-            (a.achieved, arm.tau)
-        };
+        let u_cmd = a.achieved;
+        // Rule 10 of crate::control::design (every variant with an observer): the observers of
+        // U1..U4 read the command, the arm's the applied torque. On the command the observer
+        // is the classical disturbance observer, which compensates the rotors' lag within its
+        // bandwidth (rule 4); the fuzzy variants' laws then read the surfaces with the lag's
+        // part that the observer leaves taken out (rule 9, crate::control::lag_surface). The
+        // identity on the ideal vehicle (applied = command).
+        let obs_input = (a.achieved, applied.tau);
         self.update_estimators(
             dt,
             m,
@@ -135,7 +135,7 @@ impl Controller {
             &est,
             &laws,
             &arm,
-            &applied_u,
+            (&u_cmd, &applied_u),
             &applied.tau,
             &obs_input,
             status,
@@ -149,16 +149,7 @@ impl Controller {
             attitude_ref: [att_ref[0].0, att_ref[1].0],
             status,
             diag: Diagnostics {
-                sliding: [
-                    laws[0].s.s,
-                    laws[1].s.s,
-                    laws[2].s.s,
-                    laws[3].s.s,
-                    laws[4].s.s,
-                    laws[5].s.s,
-                    arm.s[0].s,
-                    arm.s[1].s,
-                ],
+                sliding: surfaces(&laws, &arm),
                 disturbance_estimate: [
                     est.alpha[0],
                     est.alpha[1],
@@ -466,7 +457,9 @@ impl Controller {
     /// arm torques `tau_applied` the stated actuators apply during the period (the allocated
     /// ones on the ideal vehicle; [`crate::actuator_model`]), and for x/y the `U5, U6` that the
     /// *measured* attitude produces (20)-(21) with that thrust. The adaptive laws of a channel
-    /// are gated by [`Self::may_adapt`].
+    /// are gated by [`Self::may_adapt`]. With stated actuators that are not instant the laws
+    /// of `U1..U4` and of the arm read the surfaces with the lag's part taken out
+    /// ([`crate::control::lag_surface`]; `u_cmd` the allocated `U1..U4`).
     #[allow(clippy::too_many_arguments)]
     fn update_estimators(
         &mut self,
@@ -476,7 +469,7 @@ impl Controller {
         est: &Estimates,
         laws: &[ChannelLaw; 6],
         arm: &ArmLaw,
-        u_applied: &[f32; 4],
+        (u_cmd, u_applied): (&[f32; 4], &[f32; 4]),
         tau_applied: &[f32; 2],
         obs_input: &([f32; 4], [f32; 2]),
         status: Status,
@@ -521,6 +514,16 @@ impl Controller {
             self.reached[6 + i] |= libm::fabsf(arm.s[i].s) <= g.boundary_arm[i];
         }
         if self.variant.uses_fuzzy() {
+            // rule 9 of crate::control::design: the laws read the surfaces the vehicle would
+            // have with instant actuators (crate::control::lag_surface); `s` itself on the
+            // ideal vehicle (bit for bit)
+            let lagged = !self.act.is_identity();
+            let mut s_law = surfaces(laws, arm);
+            if lagged {
+                for (i, s) in s_law.iter_mut().enumerate() {
+                    *s = self.lag.corrected(i, *s);
+                }
+            }
             // a due group's laws step over the time its estimates are held (multirate.rs)
             let due = self.schedule.due_units();
             let law_dt = self.schedule.law_dt(dt);
@@ -535,7 +538,7 @@ impl Controller {
                     &g,
                     law_dt,
                     &est.ch[i],
-                    boundary_distance(laws[i].s.s, bl),
+                    boundary_distance(s_law[i], bl),
                     g_applied[i] * applied[i],
                     self.design.gain_filter[i],
                 );
@@ -549,7 +552,7 @@ impl Controller {
                 }
                 let sd = [0, 1].map(|i| {
                     if open[i] {
-                        boundary_distance(arm.s[i].s, self.design.dead_zone[6 + i])
+                        boundary_distance(s_law[6 + i], self.design.dead_zone[6 + i])
                     } else {
                         0.0
                     }
@@ -566,6 +569,61 @@ impl Controller {
                     );
                 }
             }
+            if lagged {
+                self.update_lag_surfaces(dt, laws, arm, (u_cmd, u_applied), tau_applied);
+            }
+        }
+    }
+
+    /// One step of (L2) of [`crate::control::lag_surface`] for the surfaces of `U1..U4` and the
+    /// two joints: the lag errors `g_hat (U - U_a)` and `B_hat (tau - tau_a)`, with the layers
+    /// the laws use. `U5, U6` have no actuator of their own (their applied value is the
+    /// measured attitude's): their `s_L` stays 0.
+    fn update_lag_surfaces(
+        &mut self,
+        dt: f32,
+        laws: &[ChannelLaw; 6],
+        arm: &ArmLaw,
+        (u_cmd, u_applied): (&[f32; 4], &[f32; 4]),
+        tau_applied: &[f32; 2],
+    ) {
+        let g = &self.gains;
+        // rule 10: the observers of U1..U4 read the command, so their estimate holds the lag
+        // error's low-pass (none without an observer); the arm's reads the applied torque
+        let obs = self.variant.uses_observer();
+        let kap = |kappa: f32| {
+            if obs {
+                DisturbanceObserver::<1>::effective_gain(kappa, dt)
+            } else {
+                0.0
+            }
+        };
+        for i in 0..4 {
+            let k = self.switching_gain(i);
+            let input = LagInput {
+                s: laws[i].s.s,
+                k,
+                phi: layer(g.boundary[i], k, dt),
+                lag_error: laws[i].g_hat * (u_cmd[i] - u_applied[i]),
+                kappa: kap(g.kappa[i]),
+            };
+            self.lag.update(i, dt, g.switching, &input);
+        }
+        let (k_arm, boundary_arm) = self.arm_gains();
+        let bt = mul2(
+            &arm.b_hat,
+            [arm.tau[0] - tau_applied[0], arm.tau[1] - tau_applied[1]],
+        );
+        for i in 0..2 {
+            let input = LagInput {
+                s: arm.s[i].s,
+                k: k_arm[i],
+                phi: layer(boundary_arm[i], k_arm[i], dt),
+                lag_error: bt[i],
+                // the arm's observer reads the applied torque (rule 10)
+                kappa: 0.0,
+            };
+            self.lag.update(6 + i, dt, g.switching, &input);
         }
     }
 
@@ -588,6 +646,20 @@ impl Controller {
         }
         true
     }
+}
+
+/// The sliding variables of the six channels, then the two joints.
+fn surfaces(laws: &[ChannelLaw; 6], arm: &ArmLaw) -> [f32; 8] {
+    [
+        laws[0].s.s,
+        laws[1].s.s,
+        laws[2].s.s,
+        laws[3].s.s,
+        laws[4].s.s,
+        laws[5].s.s,
+        arm.s[0].s,
+        arm.s[1].s,
+    ]
 }
 
 /// Channel positions in channel order `phi, theta, psi, z, x, y`.
