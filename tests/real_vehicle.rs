@@ -10,7 +10,10 @@
 //! And PT2FASMC with the controller's model of the stated actuators (issue 18,
 //! `mmuav_core::control::actuator_model`): it flies and tracks the real actuators with an
 //! increment energy of U1..U3 within 10x its ideal-vehicle figure (issue 18's target), where
-//! without the model (the same run with `VB_TAU_* = VB_DELAY = 0`) it is over 100x.
+//! without the model (the same run with `VB_TAU_* = VB_DELAY = 0`) it is over 100x. Since rules
+//! 9 and 10 of the loop design (`44a9b7f`): its input-gain ratios learn the pitch fault and not
+//! the rotor lag, it tracks `scenario2-mocap` at least as well as csmc-dob on x, y and z, and it
+//! keeps track on `scenario2-gnss`, where csmc-dob loses altitude.
 
 use mmuav_core::controller::Variant;
 use mmuav_sim::metrics::{Accumulator, TrackWatch, LOST_TRACK};
@@ -99,6 +102,12 @@ fn on_scenario2_mocap_the_estimate_that_csmc_dob_reads_follows_the_truth() {
 
 /// One whole run of `variant` on `sc`: (diverged, lost track at, increment energy of U1..U3).
 fn fly(sc: &Scenario, variant: Variant) -> (Option<String>, Option<f64>, f64) {
+    let (d, lost, ie, _) = fly_ise(sc, variant);
+    (d, lost, ie)
+}
+
+/// [`fly`] with the ISE after the transient (5 s) of x, y, z.
+fn fly_ise(sc: &Scenario, variant: Variant) -> (Option<String>, Option<f64>, f64, [f64; 3]) {
     let mut sim = Simulation::new(sc, variant).unwrap();
     let mut watch = TrackWatch::new(LOST_TRACK);
     let mut acc = Accumulator::new(
@@ -113,12 +122,18 @@ fn fly(sc: &Scenario, variant: Variant) -> (Option<String>, Option<f64>, f64) {
     }
     let d = sim.diverged().map(|s| s.to_string());
     let s = acc.finish(d.is_some(), 0.0);
-    (d, watch.lost_at(), s.chattering.increment_energy.u1_u3)
+    let ise = &s.after_transient.ise;
+    (
+        d,
+        watch.lost_at(),
+        s.chattering.increment_energy.u1_u3,
+        [ise.x, ise.y, ise.z],
+    )
 }
 
 /// PT2FASMC on the real actuators: with the actuator model (what the simulator states from the
 /// file's `[actuators]`) it flies all 45 s, never loses track, and its increment energy of
-/// U1..U3 is within 10x the ideal vehicle's (issue 18's target; measured 1.1x,
+/// U1..U3 is within 10x the ideal vehicle's (issue 18's target; measured 1.17x at `44a9b7f`,
 /// docs/results.md); with the model switched off (`VB_TAU_UP = VB_TAU_DOWN = VB_TAU_ARM =
 /// VB_DELAY = 0`: observer and gain laws read the command) the figure is over 100x (measured
 /// 550x): the model is what removes it.
@@ -150,22 +165,51 @@ fn pt2fasmc_tracks_the_real_actuators_with_the_actuator_model() {
     );
 }
 
-/// Issue 17 asks that csmc-dob fly `scenario2-mocap`; issue 18 that PT2FASMC does too. With the
-/// controller's actuator model and the estimator's errors stated to the loop design (the file's
-/// `[noise]`: the open-loop estimator accuracy and the sensors' specifications), both fly the
-/// whole 45 s and never lose track by issue 18's rule (measured: max |e_z| after 5 s 0.10 m
-/// csmc-dob, 0.05 m PT2FASMC; docs/results.md).
+/// Issue 17 asks that csmc-dob fly `scenario2-mocap`; issue 18 that PT2FASMC does too, and track
+/// at least as well. With the controller's actuator model and the estimator's errors stated to
+/// the loop design (the file's `[noise]`: the open-loop estimator accuracy and the sensors'
+/// specifications), both fly the whole 45 s and never lose track by issue 18's rule (measured at
+/// `44a9b7f`: max |e_z| after 5 s 0.089 m csmc-dob, 0.053 m PT2FASMC; docs/results.md), and
+/// since rules 9 and 10 PT2FASMC's ISE after 5 s is at or below csmc-dob's on x, y and z
+/// (measured 0.37x, 0.39x, 0.30x on this seed; 9 of 10 seeds).
 #[test]
 fn csmc_dob_and_pt2fasmc_fly_scenario2_mocap() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let sc = Scenario::load(root.join("scenarios/scenario2-mocap.toml")).unwrap();
     assert!(sc.noise.velocity > 0.0, "the estimator's errors are stated");
+    let mut ise = Vec::new();
     for v in [Variant::CsmcDob, Variant::Pt2fasmc] {
-        let (d, lost, ie) = fly(&sc, v);
+        let (d, lost, ie, e) = fly_ise(&sc, v);
         assert!(d.is_none(), "{v}: diverged: {d:?}");
         assert_eq!(lost, None, "{v}: lost track at {lost:?} s");
-        println!("{v} on scenario2-mocap: flies, increment energy U1..U3 {ie}");
+        println!("{v} on scenario2-mocap: flies, increment energy U1..U3 {ie}, ISE x y z {e:?}");
+        ise.push(e);
     }
+    for (k, axis) in ["x", "y", "z"].into_iter().enumerate() {
+        assert!(
+            ise[1][k] <= ise[0][k],
+            "{axis}: PT2FASMC {} above csmc-dob {}",
+            ise[1][k],
+            ise[0][k]
+        );
+    }
+}
+
+/// `scenario2-gnss` (RTK GNSS 10 Hz / 0.12 s into the estimator, the real actuators): PT2FASMC
+/// flies the whole 45 s and keeps track (measured at `44a9b7f`: max |e_z| after 5 s 0.14 m; 10 of
+/// 10 seeds), where csmc-dob flies but loses altitude after the 5 s mass change (|e_z| up to
+/// 0.67 m; every seed): issue 18's real-vehicle files, the GNSS one.
+#[test]
+fn pt2fasmc_keeps_track_on_scenario2_gnss_where_csmc_dob_loses_it() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let sc = Scenario::load(root.join("scenarios/scenario2-gnss.toml")).unwrap();
+    let (d, lost, ie) = fly(&sc, Variant::Pt2fasmc);
+    assert!(d.is_none(), "diverged: {d:?}");
+    assert_eq!(lost, None, "lost track at {lost:?} s");
+    let (d, lost_dob, _) = fly(&sc, Variant::CsmcDob);
+    assert!(d.is_none(), "csmc-dob diverged: {d:?}");
+    assert!(lost_dob.is_some(), "csmc-dob kept track");
+    println!("scenario2-gnss: PT2FASMC tracks (IE {ie}), csmc-dob lost track at {lost_dob:?} s");
 }
 
 /// The input-gain ratios `g_hat_m / g_hat_m(0)` of one PT2FASMC run of `sc`, every step:

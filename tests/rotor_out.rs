@@ -152,8 +152,7 @@ fn no_rotor_alarm(file: &str, variant: Variant) {
 /// The real vehicle (issue 18, "fault tolerance kept on the real vehicle"): rotor lag and delay,
 /// the IMU, motion capture and encoders into the estimator (`scenarios/rotor-out-mocap.toml`).
 /// CSMC + observer, the controller README says to fly there, detects each rotor off from the
-/// estimate within 100 ms and holds the issue's bounds. (PT2FASMC does not hover this file: a
-/// finding in docs/results.md, "Rotor loss", not asserted here.)
+/// estimate within 100 ms and holds the issue's bounds. (PT2FASMC: see the next test.)
 #[test]
 fn csmc_dob_detects_and_survives_each_rotor_off_on_the_real_vehicle() {
     let cases: Vec<Case> = (1..=6)
@@ -165,6 +164,24 @@ fn csmc_dob_detects_and_survives_each_rotor_off_on_the_real_vehicle() {
     for r in run_all_on("rotor-out-mocap.toml", &cases) {
         check_survived(&r);
         check_detected(&r);
+    }
+}
+
+/// PT2FASMC on the real vehicle: before rules 9 and 10 of the loop design (`44a9b7f`) it
+/// diverged in the hover before the fault; now, told which rotor is out, it holds the issue's
+/// bounds for each of the six (measured: altitude <= 0.003 m, horizontal <= 0.015 m). Detected
+/// by the monitor it survives 5 of 6 (rotor 1 diverges 3.25 s after the fault; docs/results.md,
+/// "The loop design on the real vehicle"): the detection case is not asserted.
+#[test]
+fn pt2fasmc_told_survives_each_rotor_off_on_the_real_vehicle() {
+    let cases: Vec<Case> = (1..=6)
+        .map(|r| Case {
+            variant: Variant::Pt2fasmc,
+            ..off(r, Knowledge::Told)
+        })
+        .collect();
+    for r in run_all_on("rotor-out-mocap.toml", &cases) {
+        check_survived(&r);
     }
 }
 
