@@ -348,14 +348,52 @@ fn csmc_paper_flies_the_mission_on_the_whole_real_vehicle() {
     assert!(miss < 0.5, "landed {miss} m from the landing point");
 }
 
+/// Scenario 2 on the real vehicle with motion capture and with RTK GNSS: their `[noise]`
+/// sections state those estimators' output errors to the loop design, and their `[actuators]`
+/// are the real ones.
+const MOCAP_SCENARIO: &str = include_str!("../../../scenarios/scenario2-mocap.toml");
+const GNSS_SCENARIO: &str = include_str!("../../../scenarios/scenario2-gnss.toml");
+
+/// The section `[name]` of a scenario text, with its sub-tables (`[sensors.fix]`): from its
+/// header to the next other top-level header ("" when there is none).
+fn section<'a>(text: &'a str, name: &str) -> &'a str {
+    let Some(a) = text.find(&format!("\n[{name}]\n")).map(|a| a + 1) else {
+        return "";
+    };
+    let sub = format!("[{name}.");
+    let mut e = a + 1;
+    while let Some(x) = text[e..].find("\n[") {
+        e += x + 1;
+        if !text[e..].starts_with(&sub) {
+            return &text[a..e];
+        }
+    }
+    &text[a..]
+}
+
+/// The SITL's scenario with `other`'s `[actuators]` (the real ones) and, when `stated`, its
+/// `[noise]` (the estimator's errors stated to the loop design).
+fn on_the_real_vehicle_of(text: &str, other: &str, stated: bool) -> String {
+    let actuators = section(text, "actuators");
+    assert!(!actuators.is_empty(), "no [actuators] section");
+    let mut real = section(other, "actuators").to_string();
+    if stated {
+        real = format!("{}{real}", section(other, "noise"));
+    }
+    text.replacen(actuators, &real, 1)
+}
+
 /// The table of docs/mavlink.md, "The real vehicle": the mission of
 /// [`the_closed_loop_flies_a_mission_and_lands`] with sensor seeds 0..10, per fix source,
 /// actuators and controller (flew = no divergence, every item reached, disarmed within 0.5 m of
-/// the landing point, true position). Asserts the choice of the SITL's default: its controller
-/// flies its scenario with every seed. 18 s in the ci profile:
+/// the landing point, true position). Actuators: the file's (ideal), the real ones of
+/// `scenarios/scenario2-mocap.toml` / `scenario2-gnss.toml` (real), and those with that file's
+/// `[noise]` too, the estimator's errors stated to the loop design (real, [noise] stated).
+/// Asserts the choice of the SITL's default: its controller flies its scenario with every seed.
+/// 60 s in the ci profile:
 /// `cargo test -p mmuav-gateway --profile ci measure_real_vehicle_missions -- --ignored --nocapture`
 #[test]
-#[ignore = "a measurement (18 s): docs/mavlink.md, The real vehicle"]
+#[ignore = "a measurement (60 s): docs/mavlink.md, The real vehicle"]
 fn measure_real_vehicle_missions() {
     let items = [
         item(0, MavCmd::MAV_CMD_NAV_TAKEOFF, 0.0, 0.0, 3.0, 0.0),
@@ -365,7 +403,16 @@ fn measure_real_vehicle_missions() {
     ];
     let mut default_flew = 0;
     for src in ["mocap", "rtk_gnss"] {
-        for ideal in [true, false] {
+        let real = if src == "mocap" {
+            MOCAP_SCENARIO
+        } else {
+            GNSS_SCENARIO
+        };
+        for (actuators, ideal, stated) in [
+            ("ideal", true, false),
+            ("real", false, false),
+            ("real, [noise] stated", false, true),
+        ] {
             for variant in [
                 Variant::CsmcDob,
                 Variant::Pt2fasmc,
@@ -375,13 +422,22 @@ fn measure_real_vehicle_missions() {
             ] {
                 let (mut flew, mut worst, mut failed) = (0, 0.0f32, vec![]);
                 for seed in 0..10 {
-                    let text = DEFAULT_SCENARIO
-                        .replace("ideal = true", &format!("ideal = {ideal}"))
-                        .replace(
-                            "seed = 1",
-                            &format!("seed = {seed}\n[sensors.fix]\nsource = \"{src}\""),
-                        );
+                    let text = if ideal {
+                        DEFAULT_SCENARIO.to_string()
+                    } else {
+                        on_the_real_vehicle_of(DEFAULT_SCENARIO, real, stated)
+                    };
+                    let text = text.replacen(
+                        "model = \"real\"\nseed = 1",
+                        &format!(
+                            "model = \"real\"\nseed = {seed}\n[sensors.fix]\nsource = \"{src}\""
+                        ),
+                        1,
+                    );
+                    assert!(text.contains(&format!("seed = {seed}\n[sensors.fix]")));
                     let sc = Scenario::from_toml_str(&text).expect("scenario");
+                    assert_eq!(sc.actuators.ideal, ideal);
+                    assert_eq!(sc.noise.position > 0.0, stated);
                     let (f, v, _) = fly_on(&sc, variant, &items, 90.0, None);
                     let st = v.state();
                     let miss = (st.truth.position[0] - 8.0).hypot(st.truth.position[1] + 6.0);
@@ -394,7 +450,7 @@ fn measure_real_vehicle_missions() {
                 }
                 eprintln!(
                     "| {src} | {} | {} | {flew}/10 | {worst:.3} | {failed:?} |",
-                    if ideal { "ideal" } else { "real" },
+                    actuators,
                     variant.name()
                 );
                 if src == "mocap" && ideal && variant == crate::sim_vehicle::DEFAULT_CONTROLLER {
