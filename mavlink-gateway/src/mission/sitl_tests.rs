@@ -464,3 +464,75 @@ fn measure_real_vehicle_missions() {
         "the SITL's default controller on its default scenario"
     );
 }
+
+/// docs/mavlink.md, "The real vehicle", the open rotor-loss case: the sequence of
+/// `tests/python/test_rotor_out.py` (arm, MAV_CMD_NAV_TAKEOFF to 5 m, 2 s after the estimate is
+/// within 5 cm and 5 cm/s of it, MAV_CMD_INJECT_FAILURE motor 1 off, 10 s of hold) on the real
+/// actuators with the estimator's errors stated (the "real + noise" rows), driven step by step,
+/// the fault 0.2 to 0.318 s later in 2 ms steps. Prints each run and the count that diverged;
+/// asserts nothing (a measurement):
+/// `cargo test -p mmuav-gateway --profile ci measure_rotor_off_at_hover -- --ignored --nocapture`
+#[test]
+#[ignore = "a measurement (60 runs): docs/mavlink.md, The real vehicle"]
+fn measure_rotor_off_at_hover() {
+    let text = on_the_real_vehicle_of(DEFAULT_SCENARIO, MOCAP_SCENARIO, true);
+    let sc = Scenario::from_toml_str(&text).expect("scenario");
+    let (mut diverged, runs) = (0, 60);
+    for k in 0..runs {
+        let mut v = SimVehicle::new(&sc, crate::sim_vehicle::DEFAULT_CONTROLLER, false, false)
+            .expect("sim");
+        let mut gw = Gateway::new(Default::default());
+        let mut l = Link {
+            gcs: Codec::new(255, 190, None),
+            rx: Codec::new(254, 1, None),
+        };
+        let mut wall = Duration::ZERO;
+        let arm = long(
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            [1.0, 0., 0., 0., 0., 0., 0.],
+        );
+        l.send(&mut gw, &mut v, arm, wall);
+        let mut takeoff = long(MavCmd::MAV_CMD_NAV_TAKEOFF, [0.0; 7]);
+        if let MavMessage::COMMAND_LONG(c) = &mut takeoff {
+            (c.param4, c.param5, c.param6) = (f32::NAN, f32::NAN, f32::NAN);
+            c.param7 = Home::default().alt as f32 + 5.0;
+        }
+        l.send(&mut gw, &mut v, takeoff, wall);
+        let (mut up, mut fault, mut texts_seen) = (None, None, vec![]);
+        let wait = 2.2 + 0.002 * k as f64;
+        while v.state().time < 60.0 {
+            v.step();
+            wall += Duration::from_micros(200);
+            let st = v.state();
+            if up.is_none() && (st.position[2] - 5.0).abs() < 0.05 && st.velocity[2].abs() < 0.05 {
+                up = Some(st.time);
+            }
+            if let (Some(u), None) = (up, fault) {
+                if st.time >= u + wait {
+                    fault = Some(st.time);
+                    let motor = FailureUnit::FAILURE_UNIT_SYSTEM_MOTOR as u32 as f32;
+                    let off = FailureType::FAILURE_TYPE_OFF as u32 as f32;
+                    let cmd = long(
+                        MavCmd::MAV_CMD_INJECT_FAILURE,
+                        [motor, off, 1.0, 0., 0., 0., 0.],
+                    );
+                    let out = l.send(&mut gw, &mut v, cmd, wall);
+                    texts_seen.extend(texts(&out));
+                }
+            }
+            if fault.is_some_and(|f| st.time > f + 10.0) || v.halted().is_some() {
+                break;
+            }
+            let out = l.decode(gw.poll(&mut v, wall));
+            texts_seen.extend(texts(&out));
+        }
+        let halted = v.halted();
+        diverged += usize::from(halted.is_some());
+        let detected: Vec<_> = texts_seen
+            .iter()
+            .filter(|t| t.contains("detected"))
+            .collect();
+        eprintln!("fault at {fault:?} s: halted {halted:?}, {detected:?}");
+    }
+    eprintln!("{diverged} of {runs} diverged");
+}
