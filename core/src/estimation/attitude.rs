@@ -95,12 +95,17 @@ pub fn from_euler(e: &[f32; 3]) -> Quaternion {
 
 /// The ZYX Euler angles `[phi, theta, psi]` of a rotation matrix.
 pub fn euler_of(r: &[[f32; 3]; 3]) -> [f32; 3] {
-    let ct = sqrtf(r[2][1] * r[2][1] + r[2][2] * r[2][2]);
-    [
-        atan2f(r[2][1], r[2][2]),
-        atan2f(-r[2][0], ct),
-        atan2f(r[1][0], r[0][0]),
-    ]
+    euler_with(r, sqrtf(r[2][1] * r[2][1] + r[2][2] * r[2][2]))
+}
+
+/// [`euler_of`] with its `cos theta = sqrt(r_21^2 + r_22^2)` already at hand.
+fn euler_with(r: &[[f32; 3]; 3], ct: f32) -> [f32; 3] {
+    [atan2f(r[2][1], r[2][2]), atan2f(-r[2][0], ct), yaw_of(r)]
+}
+
+/// The yaw `psi` of [`euler_of`] alone (one `atan2f` instead of two and a square root).
+pub fn yaw_of(r: &[[f32; 3]; 3]) -> f32 {
+    atan2f(r[1][0], r[0][0])
 }
 
 /// `a (x) b`, the Hamilton product.
@@ -251,7 +256,7 @@ impl AttitudeFilter {
 
     /// Level the estimate on the accelerometer direction (first good sample), yaw kept.
     fn level_on(&mut self, f: &[f32; 3]) {
-        let yaw = euler_of(&rotation(&self.q))[2];
+        let yaw = yaw_of(&rotation(&self.q));
         let phi = atan2f(f[1], f[2]);
         let theta = atan2f(-f[0], sqrtf(f[1] * f[1] + f[2] * f[2]));
         self.q = normalised(&from_euler(&[phi, theta, yaw]));
@@ -387,8 +392,8 @@ impl AttitudeFilter {
     /// The Euler angles and the Euler rates `W^-1 omega_f` of the filtered, bias-corrected gyro.
     pub fn output(&self) -> ([f32; 3], [f32; 3]) {
         let r = rotation(&self.q);
-        let e = euler_of(&r);
         let ct = sqrtf(r[2][1] * r[2][1] + r[2][2] * r[2][2]);
+        let e = euler_with(&r, ct);
         let ct_safe = if ct > 1e-3 { ct } else { 1e-3 };
         let (sp, cp) = if ct > 1e-6 {
             (r[2][1] / ct, r[2][2] / ct)

@@ -612,7 +612,7 @@ impl Estimator {
             }
             None => [0.0; 3],
         };
-        let psi_now = attitude::euler_of(&r)[2];
+        let psi_now = attitude::yaw_of(&r);
         self.pos.predict(&self.pp, dt, &a_n, psi_now);
         if let Some(fix) = frame.fix {
             let yaw_ok = fix.yaw.is_none_or(|y| y.is_finite());

@@ -579,17 +579,21 @@ impl PositionFilter {
         (false, false)
     }
 
-    /// True when the state is finite.
+    /// True when the state is finite. `x * 0` is `+-0` for a finite `x` and NaN for an infinite
+    /// or NaN one, so the sum of the products is 0 exactly when every value is finite: one
+    /// multiply-add per value and no branch (the firmware's estimator step spent 305
+    /// instructions here with a test and a branch per value).
     pub fn is_finite(&self) -> bool {
-        self.xh
+        let flags = self
+            .xh
             .iter()
             .flatten()
             .chain(self.ph.iter().flatten().flatten())
             .chain(self.now.iter().flatten())
             .chain(&self.handed)
-            .all(|v| v.is_finite())
-            && self.span.is_finite()
-            && self.psi_h.is_finite()
+            .chain([&self.span, &self.psi_h])
+            .fold(0.0f32, |acc, v| acc + v * 0.0);
+        flags == 0.0
     }
 }
 
@@ -653,6 +657,42 @@ mod tests {
         }
         let (p, _) = f.output();
         assert!(worst < 1e-3, "worst {worst} {p:?} {:?}", f.xh);
+    }
+
+    /// One infinite or NaN value anywhere in the state is found, and a finite state passes.
+    #[test]
+    fn is_finite_finds_any_non_finite_value() {
+        let pp = params();
+        let mut f = PositionFilter::new();
+        f.initialise(&pp, &[1.0e4, -3.0, 2.0], &[0.5, 0.0, -0.1], 0.3);
+        assert!(f.is_finite());
+        for bad in [f32::INFINITY, f32::NEG_INFINITY, f32::NAN] {
+            for k in 0..16 {
+                let mut g = f;
+                g.ph[k % 3][k % 4][(k / 4) % 4] = bad;
+                assert!(!g.is_finite(), "{bad} at {k}");
+            }
+            let mut g = f;
+            g.xh[2][3] = bad;
+            assert!(!g.is_finite());
+            let mut g = f;
+            g.psi_h = bad;
+            assert!(!g.is_finite());
+            let mut g = f;
+            g.span = bad;
+            assert!(!g.is_finite());
+            let mut g = f;
+            g.handed[1] = bad;
+            assert!(!g.is_finite());
+            let mut g = f;
+            g.now[0][1] = bad;
+            assert!(!g.is_finite());
+        }
+        // the largest finite values are finite
+        let mut g = f;
+        g.ph[0][0][0] = f32::MAX;
+        g.xh[1][0] = -f32::MAX;
+        assert!(g.is_finite());
     }
 
     /// A backlog (a stalled link delivering five fixes that fall due in one step) costs one
