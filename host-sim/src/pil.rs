@@ -65,6 +65,17 @@ pub enum PilError {
     Protocol(String),
 }
 
+/// Why a PIL run ([`run_controller_pil`]) failed: the link's error or the run's own.
+#[derive(Debug, thiserror::Error)]
+pub enum PilRunError {
+    /// The processor-in-the-loop link failed.
+    #[error(transparent)]
+    Pil(#[from] PilError),
+    /// The run failed as a host run would (the simulation or its output).
+    #[error(transparent)]
+    Run(#[from] crate::runner::RunError),
+}
+
 /// Flip bytes of step frames on their way to the firmware (tests of the link's fault handling).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Corruption {
@@ -1073,9 +1084,10 @@ pub fn run_controller_pil(
     dir: Option<&Path>,
     opts: crate::runner::RunOptions,
     pil: &PilOptions,
-) -> Result<PilRun, crate::runner::RunError> {
+) -> Result<PilRun, PilRunError> {
     let start = Instant::now();
-    let mut sim = crate::sim::Simulation::new(scenario, variant)?;
+    let mut sim =
+        crate::sim::Simulation::new(scenario, variant).map_err(crate::runner::RunError::from)?;
     let fc = PilComputer::start_for(&sim, pil)?;
     sim.set_flight_computer(Box::new(fc.clone()));
     let summary = crate::runner::run_simulation(&mut sim, variant.name(), dir, opts)?;

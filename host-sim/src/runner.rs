@@ -21,9 +21,6 @@ pub enum RunError {
     /// Writing output failed.
     #[error(transparent)]
     Output(#[from] OutputError),
-    /// The processor-in-the-loop link failed (`--pil`).
-    #[error(transparent)]
-    Pil(#[from] crate::pil::PilError),
 }
 
 /// Options of a run.
