@@ -269,6 +269,25 @@ impl SensorsSpec {
         }
         positive("sensors.fix.position_std_m", f.position_std_m)?;
         positive("sensors.fix.vertical_std_m", f.vertical_std_m)?;
+        // the estimator (f32) must be able to hold what these values give it: the fix noise,
+        // the fix timeout 5 / rate_hz
+        for (key, v) in [
+            ("sensors.fix.position_std_m", f.position_std_m),
+            ("sensors.fix.vertical_std_m", f.vertical_std_m),
+            ("sensors.fix.rate_hz", 5.0 / f.rate_hz),
+        ] {
+            let x = v as f32;
+            if !(x.is_finite() && x > 0.0) {
+                return Err(format!(
+                    "{key}: outside what the estimator's f32 settings hold (got {}, giving {v:e})",
+                    if key.ends_with("rate_hz") {
+                        f.rate_hz
+                    } else {
+                        v
+                    }
+                ));
+            }
+        }
         if let Some(y) = self.fix.yaw_std_rad {
             if !y.is_finite() {
                 return Err(format!("sensors.fix.yaw_std_rad: must be finite (got {y})"));
@@ -381,6 +400,16 @@ mod tests {
         );
         bad("[sensors.fix]\nlatency_s = 1.0\n", "sensors.fix.latency_s");
         bad("[sensors.fix]\nrate_hz = 2000.0\n", "sensors.fix.rate_hz");
+        // values the estimator's f32 settings cannot hold are named by their key
+        bad("[sensors.fix]\nrate_hz = 5e-324\n", "sensors.fix.rate_hz");
+        bad(
+            "[sensors.fix]\nvertical_std_m = 1e308\n",
+            "sensors.fix.vertical_std_m",
+        );
+        bad(
+            "[sensors.fix]\nposition_std_m = 1e-50\n",
+            "sensors.fix.position_std_m",
+        );
         bad(
             "[sensors.fix]\noutages = [[3.0, 2.0]]\n",
             "sensors.fix.outages[0]",
