@@ -140,7 +140,16 @@ fn mutate(file: &str, load: &dyn Fn(&str, &str) -> Result<(), String>) -> (usize
 
 #[test]
 fn hostile_scenario_files_get_errors_naming_the_key() {
-    for f in ["scenario1.toml", "scenario2.toml", "scenario2-nominal.toml"] {
+    // every scenario file shipped (the campaign files are the next test's)
+    let mut files: Vec<String> = std::fs::read_dir(scenarios_dir())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".toml") && !n.starts_with("campaign-"))
+        .collect();
+    files.sort();
+    assert!(files.len() >= 10, "{files:?}");
+    for f in &files {
+        let f = f.as_str();
         let (tried, rejected) = mutate(f, &|t, _| load_scenario(t));
         eprintln!("{f}: {tried} hostile values tried, {rejected} rejected naming the key");
         assert!(
@@ -155,12 +164,23 @@ fn hostile_campaign_files_get_errors_naming_the_key() {
     let dir = std::env::temp_dir().join(format!("mmuav-hostile-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     // the base is found relative to the campaign file: point it at the shipped scenarios
-    for f in [
+    let campaigns = [
         "campaign-paper-envelope.toml",
         "campaign-beyond.toml",
         "campaign-paper-envelope-mocap.toml",
         "campaign-beyond-mocap.toml",
-    ] {
+    ];
+    // every campaign file shipped is one of them
+    for e in std::fs::read_dir(scenarios_dir()).unwrap() {
+        let n = e.unwrap().file_name().to_string_lossy().into_owned();
+        if n.starts_with("campaign-") && n.ends_with(".toml") {
+            assert!(
+                campaigns.contains(&n.as_str()),
+                "{n} is not in the hostile test"
+            );
+        }
+    }
+    for f in campaigns {
         let text = std::fs::read_to_string(scenarios_dir().join(f)).unwrap();
         let base_line = text
             .lines()
