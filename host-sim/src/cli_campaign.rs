@@ -180,7 +180,10 @@ pub fn campaign(a: CampaignArgs) -> Result<(), String> {
 pub fn merge(a: MergeArgs) -> Result<(), String> {
     let found = output::collect_shards(&a.dirs)?;
     let (meta, t) = output::merge(&found)?;
-    output::write_dir(&a.out, &meta, &t, !a.no_plots, &[])?;
+    // `campaign --pil` shards: their pil.csv, joined in run order.
+    let pil = output::merge_csv(&found, "pil.csv")?;
+    let extra: Vec<(&str, String)> = pil.into_iter().map(|s| ("pil.csv", s)).collect();
+    output::write_dir(&a.out, &meta, &t, !a.no_plots, &extra)?;
     println!(
         "merged {} shards of campaign {}: {} runs",
         found.len(),

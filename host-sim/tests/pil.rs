@@ -317,7 +317,7 @@ fn campaign_pil_with_two_runs_equals_the_host_campaign() {
     // `mmuav-sim campaign --pil --runs 2` (two workers, one QEMU per run) on a small campaign
     // of 0.5 s runs with faults, noise and offsets, on either link (`--pil-link`): runs.csv byte
     // for byte the host campaign's, and pil.csv one row per run and controller with the
-    // firmware's counts.
+    // firmware's counts; sharded and merged, the same.
     let bin = env!("CARGO_BIN_EXE_mmuav-sim");
     let dir = std::env::temp_dir().join(format!("mmuav-pil-campaign-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
@@ -350,19 +350,22 @@ position = [[-0.2, 0.2], [-0.2, 0.2], [0.0, 0.0]]
         ),
     )
     .unwrap();
-    let run = |out: &str, pil: Option<&str>| {
+    let run = |out: &str, pil: Option<&str>, extra: &[&str]| {
         let mut c = std::process::Command::new(bin);
-        c.args([
-            "campaign",
-            file.to_str().unwrap(),
-            "--runs",
-            "2",
-            "--jobs",
-            "2",
-        ])
-        .arg("--out")
-        .arg(dir.join(out))
-        .arg("--no-plots");
+        if extra.first() == Some(&"merge") {
+            c.args(extra);
+        } else {
+            c.args([
+                "campaign",
+                file.to_str().unwrap(),
+                "--runs",
+                "2",
+                "--jobs",
+                "2",
+            ])
+            .args(extra);
+        }
+        c.arg("--out").arg(dir.join(out)).arg("--no-plots");
         if let Some(link) = pil {
             c.args(["--pil", "--pil-link", link]);
         }
@@ -375,16 +378,44 @@ position = [[-0.2, 0.2], [-0.2, 0.2], [0.0, 0.0]]
             c.env_remove(k);
         }
         let o = c.output().unwrap();
-        assert!(
+        (
             o.status.success(),
-            "{}\n{}",
-            String::from_utf8_lossy(&o.stdout),
-            String::from_utf8_lossy(&o.stderr)
-        );
+            format!(
+                "{}\n{}",
+                String::from_utf8_lossy(&o.stdout),
+                String::from_utf8_lossy(&o.stderr)
+            ),
+        )
     };
-    run("host", None);
-    run("pil", Some("uart"));
-    run("pil-semihost", Some("semihost"));
+    let ok = |r: (bool, String)| assert!(r.0, "{}", r.1);
+    ok(run("host", None, &[]));
+    ok(run("pil", Some("uart"), &[]));
+    ok(run("pil-semihost", Some("semihost"), &[]));
+    // Sharded (two shards of one run each, as a Slurm array would) and merged: the merged
+    // pil.csv is the unsharded one's (but the wall time of each run).
+    ok(run("shards", Some("semihost"), &["--shard", "0/2"]));
+    ok(run("shards", Some("semihost"), &["--shard", "1/2"]));
+    let shards = dir.join("shards");
+    let s = shards.to_str().unwrap();
+    ok(run("merged", None, &["merge", s]));
+    // A PIL shard merged with a host shard: refused, naming the file.
+    ok(run("host-shards", None, &["--shard", "1/2"]));
+    let mixed = run(
+        "mixed",
+        None,
+        &[
+            "merge",
+            shards.join("shard-00000-of-00002").to_str().unwrap(),
+            dir.join("host-shards/shard-00001-of-00002")
+                .to_str()
+                .unwrap(),
+        ],
+    );
+    assert!(
+        !mixed.0 && mixed.1.contains("has no pil.csv"),
+        "{}",
+        mixed.1
+    );
     let read = |p: std::path::PathBuf| {
         std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
     };
@@ -406,5 +437,26 @@ position = [[-0.2, 0.2], [-0.2, 0.2], [0.0, 0.0]]
         }
     }
     assert!(!dir.join("host/pil.csv").exists());
+    assert_eq!(
+        read(dir.join("host/runs.csv")),
+        read(dir.join("merged/runs.csv"))
+    );
+    // The merged pil.csv has the unsharded one's header and rows in order: run, seed,
+    // controller, steps and the link counters equal; the instruction counts (min, median, max)
+    // within one SysTick tick of 40 instructions (a step's count moves by a tick between runs:
+    // the tick's phase depends on all that ran before), the wall time free.
+    let merged = read(dir.join("merged/pil.csv"));
+    let single = read(dir.join("pil-semihost/pil.csv"));
+    assert_eq!(merged.lines().next(), single.lines().next());
+    assert_eq!(merged.lines().count(), single.lines().count(), "{merged}");
+    for (m, s) in merged.lines().zip(single.lines()).skip(1) {
+        let m: Vec<&str> = m.split(',').collect();
+        let s: Vec<&str> = s.split(',').collect();
+        assert_eq!((&m[..4], &m[9..12]), (&s[..4], &s[9..12]), "{m:?} / {s:?}");
+        for i in 4..7 {
+            let (a, b): (i64, i64) = (m[i].parse().unwrap(), s[i].parse().unwrap());
+            assert!((a - b).abs() <= 40, "{m:?} / {s:?}");
+        }
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }

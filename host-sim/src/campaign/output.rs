@@ -321,6 +321,52 @@ pub fn merge(found: &[Found]) -> Result<(Meta, Table), String> {
     Ok((meta, table))
 }
 
+/// The shards' `name` (e.g. `pil.csv` of `campaign --pil`) joined in shard order: the first
+/// shard's header once, then every shard's rows. `None` when no shard has the file; an error
+/// when only some have it (a merge of PIL and host shards) or their headers differ. Call it on
+/// shards [`merge`] accepted.
+pub fn merge_csv(found: &[Found], name: &str) -> Result<Option<String>, String> {
+    let mut order: Vec<&Found> = found.iter().collect();
+    order.sort_by_key(|f| f.meta.shard);
+    let has: Vec<bool> = order.iter().map(|f| f.dir.join(name).is_file()).collect();
+    if !has.iter().any(|h| *h) {
+        return Ok(None);
+    }
+    if let Some(i) = has.iter().position(|h| !h) {
+        return Err(format!(
+            "merge: {} has no {name}, other shards have one (a PIL and a host shard?)",
+            order[i].dir.display()
+        ));
+    }
+    let mut out = String::new();
+    let mut header: Option<String> = None;
+    for f in order {
+        let p = f.dir.join(name);
+        let text = std::fs::read_to_string(&p).map_err(|e| io(&p, e))?;
+        let mut lines = text.lines();
+        let h = lines.next().unwrap_or("").to_string();
+        match &header {
+            None => {
+                out.push_str(&h);
+                out.push('\n');
+                header = Some(h);
+            }
+            Some(h0) if *h0 != h => {
+                return Err(format!(
+                    "merge: {}: other columns than the first shard's {name}",
+                    p.display()
+                ))
+            }
+            Some(_) => {}
+        }
+        for l in lines.filter(|l| !l.is_empty()) {
+            out.push_str(l);
+            out.push('\n');
+        }
+    }
+    Ok(Some(out))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
