@@ -196,6 +196,9 @@ pub struct PilStats {
     /// Instructions of `Estimator::step` per computed step (real sensors only).
     #[serde(skip)]
     pub estimator_instructions: Vec<u32>,
+    /// Step index of each entry of `estimator_instructions`.
+    #[serde(skip)]
+    pub estimator_steps: Vec<u64>,
     /// Whether the firmware ran the estimator (`[sensors] model = "real"`).
     pub estimator: bool,
     /// Steps answered with the held command.
@@ -521,6 +524,7 @@ impl Link {
         };
         if rep.flags & wire::OUT_HELD == 0 {
             self.stats.estimator_instructions.push(n);
+            self.stats.estimator_steps.push(k);
         }
         Ok((est, armed.then_some(cmd)))
     }
@@ -1001,6 +1005,8 @@ pub struct PilReport {
     pub max_step: MaxStep,
     /// The ten steps with the most instructions, `[step, instructions]`, most first.
     pub top_steps: Vec<[u64; 2]>,
+    /// The same for `Estimator::step` (empty without the estimator).
+    pub estimator_top_steps: Vec<[u64; 2]>,
     /// The link and memory figures.
     pub link: PilStats,
 }
@@ -1173,14 +1179,20 @@ fn report(
     let estimator_instructions = stats
         .estimator
         .then(|| instruction_stats(&stats.estimator_instructions));
-    let mut order: Vec<usize> = (0..v.len()).collect();
-    // Most first; the earlier step first among equals.
-    order.sort_by(|&a, &b| v[b].cmp(&v[a]).then(a.cmp(&b)));
-    let top_steps: Vec<[u64; 2]> = order
-        .iter()
-        .take(10)
-        .map(|&i| [stats.instruction_steps[i], u64::from(v[i])])
-        .collect();
+    let order = most_first(v);
+    let top = |order: &[usize], v: &[u32], steps: &[u64]| -> Vec<[u64; 2]> {
+        order
+            .iter()
+            .take(10)
+            .filter_map(|&i| Some([*steps.get(i)?, u64::from(v[i])]))
+            .collect()
+    };
+    let top_steps = top(&order, v, &stats.instruction_steps);
+    let estimator_top_steps = top(
+        &most_first(&stats.estimator_instructions),
+        &stats.estimator_instructions,
+        &stats.estimator_steps,
+    );
     let dt = sim.dt();
     let max_step = match order.first() {
         Some(&i) => {
@@ -1232,6 +1244,14 @@ fn report(
         estimator_instructions,
         max_step,
         top_steps,
+        estimator_top_steps,
         link: stats,
     }
+}
+
+/// Indices of `v`, most first; the earlier index first among equals.
+fn most_first(v: &[u32]) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..v.len()).collect();
+    order.sort_by(|&a, &b| v[b].cmp(&v[a]).then(a.cmp(&b)));
+    order
 }

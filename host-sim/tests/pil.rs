@@ -243,6 +243,9 @@ fn real_sensors(link: PilLink) {
     assert_eq!(stats.instructions.len(), 2000);
     assert_eq!((stats.frame_errors, stats.resends), (0, 0));
     assert!(stats.estimator_instructions.iter().all(|&n| n > 500));
+    // each count with its step, in step order (pil.json's estimator_top_steps names them)
+    assert_eq!(stats.estimator_steps.len(), 2000);
+    assert!(stats.estimator_steps.windows(2).all(|w| w[0] < w[1]));
 }
 
 #[test]
