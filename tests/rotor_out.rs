@@ -53,6 +53,16 @@ fn off(rotor: u32, knowledge: Knowledge) -> Case {
     }
 }
 
+/// Each of the six rotors off, one case each, flown by `variant` with `knowledge`.
+fn each_rotor_off(variant: Variant, knowledge: Knowledge) -> Vec<Case> {
+    (1..=6)
+        .map(|r| Case {
+            variant,
+            ..off(r, knowledge)
+        })
+        .collect()
+}
+
 fn check_survived(r: &CaseResult) {
     let b = Bounds::default();
     let what = format!("rotor {} {}: {r:?}", r.rotor, r.knowledge);
@@ -81,7 +91,7 @@ fn check_detected(r: &CaseResult) -> f64 {
 
 #[test]
 fn pt2fasmc_detects_and_survives_each_rotor_off() {
-    let cases: Vec<Case> = (1..=6).map(|r| off(r, Knowledge::Detected)).collect();
+    let cases = each_rotor_off(Variant::Pt2fasmc, Knowledge::Detected);
     for r in run_all(&cases) {
         check_survived(&r);
         let after = check_detected(&r);
@@ -99,7 +109,7 @@ fn pt2fasmc_detects_and_survives_each_rotor_off() {
 
 #[test]
 fn pt2fasmc_told_survives_each_rotor_off() {
-    let cases: Vec<Case> = (1..=6).map(|r| off(r, Knowledge::Told)).collect();
+    let cases = each_rotor_off(Variant::Pt2fasmc, Knowledge::Told);
     for r in run_all(&cases) {
         check_survived(&r);
         assert_eq!(r.detected, None, "monitor off when told: {r:?}");
@@ -155,12 +165,7 @@ fn no_rotor_alarm(file: &str, variant: Variant) {
 /// estimate within 100 ms and holds the bounds. (PT2FASMC: see the next test.)
 #[test]
 fn csmc_dob_detects_and_survives_each_rotor_off_on_the_real_vehicle() {
-    let cases: Vec<Case> = (1..=6)
-        .map(|r| Case {
-            variant: Variant::CsmcDob,
-            ..off(r, Knowledge::Detected)
-        })
-        .collect();
+    let cases = each_rotor_off(Variant::CsmcDob, Knowledge::Detected);
     for r in run_all_on("rotor-out-mocap.toml", &cases) {
         check_survived(&r);
         check_detected(&r);
@@ -174,12 +179,7 @@ fn csmc_dob_detects_and_survives_each_rotor_off_on_the_real_vehicle() {
 /// "The loop design on the real vehicle"): the detection case is not asserted.
 #[test]
 fn pt2fasmc_told_survives_each_rotor_off_on_the_real_vehicle() {
-    let cases: Vec<Case> = (1..=6)
-        .map(|r| Case {
-            variant: Variant::Pt2fasmc,
-            ..off(r, Knowledge::Told)
-        })
-        .collect();
+    let cases = each_rotor_off(Variant::Pt2fasmc, Knowledge::Told);
     for r in run_all_on("rotor-out-mocap.toml", &cases) {
         check_survived(&r);
     }
