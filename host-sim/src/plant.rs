@@ -837,39 +837,35 @@ mod tests {
             ground: true,
             ..Default::default()
         };
-        let mut s = PlantState::default();
-        for k in 0..1000 {
-            s = rk4_step(
-                &p,
-                &sw,
-                &s,
-                &PlantInput::default(),
-                k as f64 * 1e-3,
-                1e-3,
-                &no_dist,
-            );
-        }
+        // `steps` RK4 steps of 1 ms with no input from `s`
+        let rest = |mut s: PlantState, steps: u32| {
+            for k in 0..steps {
+                s = rk4_step(
+                    &p,
+                    &sw,
+                    &s,
+                    &PlantInput::default(),
+                    f64::from(k) * 1e-3,
+                    1e-3,
+                    &no_dist,
+                );
+            }
+            s
+        };
+        let mut s = rest(PlantState::default(), 1000);
         assert_eq!(s.position, [0.0; 3]);
         assert_eq!(s.velocity[2], 0.0);
         // A touchdown with a horizontal velocity and angular rates: at rest, the state has
         // neither (the IMU reads its rates off the state).
-        let mut landing = PlantState {
-            position: [0.0, 0.0, 0.001],
-            velocity: [0.3, -0.2, -0.4],
-            attitude_rate: [0.6, -0.5, 0.1],
-            ..Default::default()
-        };
-        for k in 0..20 {
-            landing = rk4_step(
-                &p,
-                &sw,
-                &landing,
-                &PlantInput::default(),
-                k as f64 * 1e-3,
-                1e-3,
-                &no_dist,
-            );
-        }
+        let landing = rest(
+            PlantState {
+                position: [0.0, 0.0, 0.001],
+                velocity: [0.3, -0.2, -0.4],
+                attitude_rate: [0.6, -0.5, 0.1],
+                ..Default::default()
+            },
+            20,
+        );
         assert_eq!(landing.position[2], 0.0);
         assert_eq!(landing.velocity, [0.0; 3]);
         assert_eq!(landing.attitude_rate, [0.0; 3]);
