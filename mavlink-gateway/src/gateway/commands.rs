@@ -43,6 +43,7 @@ impl Gateway {
         p: [f32; 7],
     ) {
         use MavResult::*;
+        log::debug!("{cmd:?} {p:?} at t={:.4}s", v.state().time);
         match cmd {
             MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => self.arm(v, h, cmd, p),
             MavCmd::MAV_CMD_NAV_TAKEOFF => self.takeoff(v, h, cmd, p),

@@ -186,24 +186,28 @@ impl Gateway {
         }
     }
 
-    /// MAV_CMD_NAV_LAND: descend where we are; disarmed once on the ground.
+    /// MAV_CMD_NAV_LAND: descend where we are, at the reference's descent limits (as a
+    /// mission's landing: 0.7 m/s, 0.5 m/s^2, `mission::reference::Limits`); disarmed once on the
+    /// ground. A step target through the hold filter alone would start the descent at
+    /// `HOLD_FILTER_WN^2 * height` (5 m/s^2 from 5 m: half the hover thrust cut at once) and
+    /// peak at `height * HOLD_FILTER_WN / e` (1.8 m/s from 5 m); with a rotor out on the real
+    /// actuators that cut saturated the remaining rotors at 0 N and the vehicle rolled over
+    /// (docs/mavlink.md, "The real vehicle").
     pub(super) fn land<V: Vehicle>(&mut self, v: &mut V, h: MavHeader, cmd: MavCmd) {
         use MavResult::*;
         let st = v.state();
         if !st.armed {
             return self.refuse(h, cmd, MAV_RESULT_DENIED, "Land: not armed".into());
         }
-        let t = Target {
-            position: [st.position[0], st.position[1], 0.0],
-            ..st.target
-        };
-        match v.set_target(t) {
-            Ok(()) => {
-                self.ack(h, cmd, MAV_RESULT_ACCEPTED);
-                self.set_mode(Mode::Land);
-            }
-            Err(e) => self.refuse(h, cmd, MAV_RESULT_FAILED, format!("Land: {e}")),
-        }
+        self.ack(h, cmd, MAV_RESULT_ACCEPTED);
+        self.land_here(&st);
+    }
+
+    /// Enters LAND: the landing procedure from where the vehicle is (started at the next poll).
+    fn land_here(&mut self, st: &VehicleState) {
+        // set_mode first: leaving a mission interrupts it, which would clear the procedure
+        self.set_mode(Mode::Land);
+        self.missions.exec.land_here(st);
     }
 
     pub(super) fn do_set_mode<V: Vehicle>(
@@ -235,6 +239,10 @@ impl Gateway {
         };
         let entered = match mode {
             Mode::Mission => Some(self.enter_mission(st)),
+            Mode::Land if st.armed => {
+                self.land_here(st);
+                Some(Ok(()))
+            }
             Mode::Rtl => Some(self.enter_rtl(st)),
             Mode::Hold if matches!(self.mode, Mode::Mission | Mode::Rtl) => {
                 // Pause: the reference brakes at the deceleration limit and holds there.
@@ -255,6 +263,7 @@ impl Gateway {
                 position: above_ground(st.position),
                 ..st.target
             }),
+            // disarmed: on the ground already
             Mode::Land => Some(Target {
                 position: [st.position[0], st.position[1], 0.0],
                 ..st.target

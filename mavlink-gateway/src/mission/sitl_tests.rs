@@ -465,74 +465,147 @@ fn measure_real_vehicle_missions() {
     );
 }
 
-/// docs/mavlink.md, "The real vehicle", the open rotor-loss case: the sequence of
-/// `tests/python/test_rotor_out.py` (arm, MAV_CMD_NAV_TAKEOFF to 5 m, 2 s after the estimate is
-/// within 5 cm and 5 cm/s of it, MAV_CMD_INJECT_FAILURE motor 1 off, 10 s of hold) on the real
-/// actuators with the estimator's errors stated (the "real + noise" rows), driven step by step,
-/// the fault 0.2 to 0.318 s later in 2 ms steps. Prints each run and the count that diverged;
-/// asserts nothing (a measurement):
+/// The commands of one `test_rotor_out.py` run (arm, take-off to 5 m, motor 1 off, land) at the
+/// simulation times the gateway logged them (`RUST_LOG=mmuav_gateway=debug`).
+fn rotor_out_commands(arm: f64, takeoff: f64, fault: f64, land: f64) -> Vec<(f64, MavMessage)> {
+    let mut to = long(MavCmd::MAV_CMD_NAV_TAKEOFF, [0.0; 7]);
+    if let MavMessage::COMMAND_LONG(c) = &mut to {
+        (c.param4, c.param5, c.param6) = (f32::NAN, f32::NAN, f32::NAN);
+        c.param7 = Home::default().alt as f32 + 5.0;
+    }
+    let motor = FailureUnit::FAILURE_UNIT_SYSTEM_MOTOR as u32 as f32;
+    let off = FailureType::FAILURE_TYPE_OFF as u32 as f32;
+    vec![
+        (
+            arm,
+            long(
+                MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                [1.0, 0., 0., 0., 0., 0., 0.],
+            ),
+        ),
+        (takeoff, to),
+        (
+            fault,
+            long(
+                MavCmd::MAV_CMD_INJECT_FAILURE,
+                [motor, off, 1.0, 0., 0., 0., 0.],
+            ),
+        ),
+        (land, long(MavCmd::MAV_CMD_NAV_LAND, [0.0; 7])),
+    ]
+}
+
+/// Steps `sc` with the SITL's controller, each command handled when the simulation time reaches
+/// its time (as the paced loop handles a datagram between steps), until `until` s, a halt, or a
+/// disarm after the last command. Returns the vehicle, every STATUSTEXT and the true position
+/// at each command.
+fn replay(
+    sc: &Scenario,
+    cmds: &[(f64, MavMessage)],
+    until: f64,
+) -> (SimVehicle, Vec<String>, Vec<[f32; 3]>) {
+    let mut v =
+        SimVehicle::new(sc, crate::sim_vehicle::DEFAULT_CONTROLLER, false, false).expect("sim");
+    let mut gw = Gateway::new(Default::default());
+    let mut l = Link {
+        gcs: Codec::new(255, 190, None),
+        rx: Codec::new(254, 1, None),
+    };
+    let (mut next, mut seen, mut at) = (0, vec![], vec![]);
+    let mut wall = Duration::ZERO;
+    let half = 0.5 * v.dt();
+    while v.state().time < until && v.halted().is_none() {
+        while next < cmds.len() && v.state().time + half >= cmds[next].0 {
+            at.push(v.state().truth.position);
+            let out = l.send(&mut gw, &mut v, cmds[next].1.clone(), wall);
+            seen.extend(texts(&out));
+            next += 1;
+        }
+        if next == cmds.len() && !v.state().armed {
+            break;
+        }
+        v.step();
+        wall += Duration::from_micros(200);
+        seen.extend(texts(&l.decode(gw.poll(&mut v, wall))));
+    }
+    (v, seen, at)
+}
+
+/// What a replayed rotor-out run ended in: `Ok(landing distance from the hold point, m)` when it
+/// landed and disarmed without a halt, with rotor 1 detected; else what went wrong.
+fn rotor_out_outcome(
+    sc: &Scenario,
+    arm: f64,
+    takeoff: f64,
+    fault: f64,
+    land: f64,
+) -> Result<f32, String> {
+    let cmds = rotor_out_commands(arm, takeoff, fault, land);
+    let (v, seen, at) = replay(sc, &cmds, land + 60.0);
+    let st = v.state();
+    if let Some(h) = v.halted() {
+        return Err(format!("halted at t={:.3}: {h}", st.time));
+    }
+    if !seen
+        .iter()
+        .any(|t| t.starts_with("Rotor 1 failed: detected"))
+    {
+        return Err(format!("rotor 1 not detected: {seen:?}"));
+    }
+    if st.armed || !st.on_ground {
+        return Err(format!("not landed by t={:.3}: {:?}", st.time, st.truth));
+    }
+    let hold = at[2];
+    let p = st.truth.position;
+    Ok((p[0] - hold[0]).hypot(p[1] - hold[1]))
+}
+
+/// `tests/python/test_rotor_out.py` (arm, take-off to 5 m, motor 1 off at the hover, 20 s of
+/// hold, LAND) as four paced Python runs on the whole real vehicle (sitl.toml with
+/// scenario2-mocap's `[actuators]` and `[noise]`) sent it at a09628a, replayed step by step at
+/// the simulation times the gateway logged (`RUST_LOG=mmuav_gateway=debug`). The replay
+/// reproduced each of them (the same detection times; runs 1 and 4 halted at t = 29.334 and
+/// 29.332 s, tilt 1.4 rad, 0.42 s into the landing, as the paced runs did): the link and the
+/// pacing play no part. The landing's step target through the hold filter started the descent
+/// at -5 m/s^2, cutting the five rotors' thrust by half at once; it now descends at the
+/// reference limits, and every run lands within the Python test's 1 m of the hold point.
+#[test]
+fn logged_python_rotor_out_runs_land() {
+    let text = on_the_real_vehicle_of(DEFAULT_SCENARIO, MOCAP_SCENARIO, true);
+    let sc = Scenario::from_toml_str(&text).expect("scenario");
+    for (arm, to, fault, land) in [
+        (0.0, 0.006, 8.802, 28.909),
+        (0.003, 0.023, 8.9, 29.007),
+        (0.0, 0.025, 8.9, 29.003),
+        (0.0, 0.024, 8.8, 28.915),
+    ] {
+        let d = rotor_out_outcome(&sc, arm, to, fault, land)
+            .unwrap_or_else(|e| panic!("run ({arm}, {to}, {fault}, {land}): {e}"));
+        assert!(
+            d <= 1.0,
+            "run ({arm}, {to}, {fault}, {land}) landed {d} m off"
+        );
+    }
+}
+
+/// The sequence of [`logged_python_rotor_out_runs_land`] with the fault at 60 steps 4 ms apart
+/// (8.70-8.936 s: about two periods of csmc-dob's hover oscillation on the real actuators) and
+/// LAND 20.1 s after it. Prints each run and the counts; asserts nothing (a measurement):
 /// `cargo test -p mmuav-gateway --profile ci measure_rotor_off_at_hover -- --ignored --nocapture`
 #[test]
 #[ignore = "a measurement (60 runs): docs/mavlink.md, The real vehicle"]
 fn measure_rotor_off_at_hover() {
     let text = on_the_real_vehicle_of(DEFAULT_SCENARIO, MOCAP_SCENARIO, true);
     let sc = Scenario::from_toml_str(&text).expect("scenario");
-    let (mut diverged, runs) = (0, 60);
+    let (mut ok, mut worst, runs) = (0, 0.0f32, 60);
     for k in 0..runs {
-        let mut v = SimVehicle::new(&sc, crate::sim_vehicle::DEFAULT_CONTROLLER, false, false)
-            .expect("sim");
-        let mut gw = Gateway::new(Default::default());
-        let mut l = Link {
-            gcs: Codec::new(255, 190, None),
-            rx: Codec::new(254, 1, None),
-        };
-        let mut wall = Duration::ZERO;
-        let arm = long(
-            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-            [1.0, 0., 0., 0., 0., 0., 0.],
-        );
-        l.send(&mut gw, &mut v, arm, wall);
-        let mut takeoff = long(MavCmd::MAV_CMD_NAV_TAKEOFF, [0.0; 7]);
-        if let MavMessage::COMMAND_LONG(c) = &mut takeoff {
-            (c.param4, c.param5, c.param6) = (f32::NAN, f32::NAN, f32::NAN);
-            c.param7 = Home::default().alt as f32 + 5.0;
+        let fault = 8.7 + 0.004 * k as f64;
+        let r = rotor_out_outcome(&sc, 0.0, 0.02, fault, fault + 20.1);
+        if let Ok(d) = r {
+            ok += usize::from(d <= 1.0);
+            worst = worst.max(d);
         }
-        l.send(&mut gw, &mut v, takeoff, wall);
-        let (mut up, mut fault, mut texts_seen) = (None, None, vec![]);
-        let wait = 2.2 + 0.002 * k as f64;
-        while v.state().time < 60.0 {
-            v.step();
-            wall += Duration::from_micros(200);
-            let st = v.state();
-            if up.is_none() && (st.position[2] - 5.0).abs() < 0.05 && st.velocity[2].abs() < 0.05 {
-                up = Some(st.time);
-            }
-            if let (Some(u), None) = (up, fault) {
-                if st.time >= u + wait {
-                    fault = Some(st.time);
-                    let motor = FailureUnit::FAILURE_UNIT_SYSTEM_MOTOR as u32 as f32;
-                    let off = FailureType::FAILURE_TYPE_OFF as u32 as f32;
-                    let cmd = long(
-                        MavCmd::MAV_CMD_INJECT_FAILURE,
-                        [motor, off, 1.0, 0., 0., 0., 0.],
-                    );
-                    let out = l.send(&mut gw, &mut v, cmd, wall);
-                    texts_seen.extend(texts(&out));
-                }
-            }
-            if fault.is_some_and(|f| st.time > f + 10.0) || v.halted().is_some() {
-                break;
-            }
-            let out = l.decode(gw.poll(&mut v, wall));
-            texts_seen.extend(texts(&out));
-        }
-        let halted = v.halted();
-        diverged += usize::from(halted.is_some());
-        let detected: Vec<_> = texts_seen
-            .iter()
-            .filter(|t| t.contains("detected"))
-            .collect();
-        eprintln!("fault at {fault:?} s: halted {halted:?}, {detected:?}");
+        eprintln!("fault at {fault:.3} s: {r:?}");
     }
-    eprintln!("{diverged} of {runs} diverged");
+    eprintln!("{ok} of {runs} landed within 1 m of the hold point (worst {worst:.3} m)");
 }
