@@ -8,10 +8,12 @@
 //! - the same with the multi-rate option on (`FIS_DIV = MULTIRATE_DIV` for every variant):
 //!   `$OUT_DIR/host_commands_multirate.bin`;
 //! - the estimator's items (`src/estimator_load.rs`): the host's estimates on the sensor samples
-//!   made from the trajectory -> `$OUT_DIR/host_estimates.bin`.
+//!   made from the trajectory -> `$OUT_DIR/host_estimates.bin`;
+//! - the rotor-loss episodes of the stressed items (`workload::rotor_loss_episodes`): per
+//!   variant the decisions and the hash of every command -> `$OUT_DIR/host_decisions.bin`.
 use std::{env, fs, path::PathBuf};
 
-use mmuav_core::controller::{Controller, Variant};
+use mmuav_core::controller::Controller;
 use mmuav_core::params::ControllerConfig;
 
 #[allow(dead_code)]
@@ -20,10 +22,13 @@ mod estimator_load;
 #[allow(dead_code)]
 #[path = "src/trajectory.rs"]
 mod trajectory;
+#[allow(dead_code)]
+#[path = "src/workload.rs"]
+mod workload;
 
 use trajectory::{
-    command_words, header, word_bytes, Trajectory, COMMAND_WORDS, MAGIC_COMMANDS, MULTIRATE_DIV,
-    VARIANTS,
+    command_words, header, word_bytes, Trajectory, COMMAND_WORDS, MAGIC_COMMANDS, MEASURED,
+    MULTIRATE_DIV, VARIANTS,
 };
 
 fn main() {
@@ -34,6 +39,7 @@ fn main() {
     println!("cargo:rerun-if-changed=data/trajectory.bin");
     println!("cargo:rerun-if-changed=src/trajectory.rs");
     println!("cargo:rerun-if-changed=src/estimator_load.rs");
+    println!("cargo:rerun-if-changed=src/workload.rs");
 
     let bytes = fs::read("data/trajectory.bin").unwrap_or_else(|e| {
         panic!("data/trajectory.bin: {e} (see data/README.md to regenerate it)")
@@ -52,6 +58,24 @@ fn main() {
         host_table(&t, &cfg, &out.join(file));
     }
     estimates(&t, &out.join("host_estimates.bin"));
+    decisions(&t, &out.join("host_decisions.bin"));
+}
+
+/// The host's rotor-loss episodes per variant (`workload::DECISION_RECORD` bytes each, in
+/// `MEASURED` order), written to `path`.
+fn decisions(t: &Trajectory, path: &std::path::Path) {
+    let mut table = Vec::new();
+    for v in MEASURED {
+        let d = workload::rotor_loss_episodes(
+            &mut workload::Unmeasured,
+            workload::Item::CsmcStep,
+            v,
+            t,
+        )
+        .unwrap_or_else(|| panic!("rotor-loss episodes of {}", v.name()));
+        table.extend_from_slice(&workload::decision_record(&d));
+    }
+    fs::write(path, table).unwrap_or_else(|e| panic!("write {}: {e}", path.display()));
 }
 
 /// The host's estimates on the estimator items' sensor streams, written to `path`.
@@ -74,7 +98,7 @@ fn estimates(t: &Trajectory, path: &std::path::Path) {
 
 /// The host's commands of every variant under `cfg` on the trajectory, written to `path`.
 fn host_table(t: &Trajectory, cfg: &ControllerConfig, path: &std::path::Path) {
-    let mut ctrls: Vec<Controller> = Variant::ORIGINAL
+    let mut ctrls: Vec<Controller> = MEASURED
         .iter()
         .map(|v| {
             Controller::new(*v, cfg)

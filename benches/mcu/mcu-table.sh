@@ -46,6 +46,12 @@ for d in mcu:
               f"hashes of every estimate's bits equal: {d['all_steps_hash_equal']} / {d['stressed_hash_equal']}; "
               f"{d['compared']} words compared (every 10th step), {d['bit_identical']} bit-identical, "
               f"max |diff| {d['max_abs_diff']}: {'PASS' if d['pass'] else 'FAIL'}")
+    elif d["item"] == "host_equality_rotor_decision":
+        print(f"host equality rotor decision {d['variant']}: {d['episodes']} rotor-loss episodes of "
+              f"{d['steps_per_episode']} steps, the monitor decided in {d['decided']} "
+              f"({d['decision_steps_after_stop_sum']} steps after the stops in all), hash of every "
+              f"command's bits equal to the host's: {d['hash'] == d['host_hash']}: "
+              f"{'PASS' if d['pass'] else 'FAIL'}")
     elif d["item"] == "trig_accuracy":
         print(f"sin/cos accuracy {d['implementation']} (8001 angles in [-4, 4] rad, against f64): "
               f"max |error| {d['max_abs_error']}, max ulp {d['max_ulp']} (where |value| > 1e-3)")

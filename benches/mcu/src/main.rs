@@ -29,14 +29,14 @@ mod workload;
 use core::mem::size_of;
 
 use cortex_m_rt::entry;
-use mmuav_core::controller::{Controller, Variant};
+use mmuav_core::controller::Controller;
 use mmuav_core::fuzzy::{Firing, Reduction, RuleBase, SortOrder};
 use mmuav_core::signals::{Command, Measurement, Reference};
 
 use measure::{Samples, Timer};
 use out::Sci;
 use trajectory::{HostCommands, Trajectory};
-use workload::{Equality, Item, Keep, Probe};
+use workload::{Equality, Item, Keep, Probe, Unmeasured};
 
 /// Panics end the run with a failure exit status. run.sh checks that no panic path is linked in a
 /// release build: the linker then drops this handler.
@@ -55,6 +55,8 @@ static HOST_COMMANDS_MULTIRATE: &[u8] =
     include_bytes!(concat!(env!("OUT_DIR"), "/host_commands_multirate.bin"));
 /// The host's estimates on the estimator items' sensor streams, also from build.rs.
 static HOST_ESTIMATES: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/host_estimates.bin"));
+/// The host's rotor-loss episodes (decisions and command hashes per variant), also from build.rs.
+static HOST_DECISIONS: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/host_decisions.bin"));
 
 /// Samples kept per item for the median (min and max see every call).
 const CAP: usize = 2560;
@@ -99,18 +101,6 @@ impl Probe for Firmware<'_> {
                 _ => {}
             }
         }
-    }
-}
-
-/// Runs every call unmeasured and no item (only the host-equality comparison runs).
-struct Unmeasured;
-
-impl Probe for Unmeasured {
-    fn measure<R>(&mut self, _item: Item, f: impl FnOnce() -> R) -> R {
-        f()
-    }
-    fn wants(&self, _item: Item) -> bool {
-        false
     }
 }
 
@@ -169,6 +159,7 @@ fn main() -> ! {
         }
     }
     ok &= estimator_equality(&traj);
+    ok &= decision_equality(&traj);
     out::print(format_args!(
         "{{\"item\":\"log\",\"records_printed\":{},\"note\":\"log level Info during the check, off while timing\"}}\n",
         log_shim::records()
@@ -290,7 +281,7 @@ impl core::fmt::Write for Extra {
 /// Prints the host-equality result per variant as `item` lines; true when every variant passes.
 fn equality(item: &str, eq: &[Equality; trajectory::VARIANTS]) -> bool {
     let mut ok = true;
-    for (v, e) in Variant::ORIGINAL.iter().zip(eq.iter()) {
+    for (v, e) in trajectory::MEASURED.iter().zip(eq.iter()) {
         let pass = e.failed == 0 && e.compared > 0;
         ok &= pass;
         out::print(format_args!(
@@ -321,6 +312,42 @@ impl core::fmt::Display for FirstFailed {
             write!(f, "{}", self.0)
         }
     }
+}
+
+/// The rotor-loss episodes' host equality (`host_equality_rotor_decision` lines): per variant,
+/// the monitor decides in every episode and the hash of every command's bits is the host's;
+/// true when every variant passes.
+fn decision_equality(traj: &Trajectory) -> bool {
+    let mut ok = true;
+    for (vi, v) in trajectory::MEASURED.iter().copied().enumerate() {
+        let (_, item) = workload::variant_items(v);
+        let got = workload::rotor_loss_episodes(&mut Unmeasured, item, v, traj);
+        let want = workload::decision_at(HOST_DECISIONS, vi);
+        let (pass, d, host_hash) = match (got, want) {
+            (Some(d), Some(w)) => (d == w && d.decided == 6, d, w.hash),
+            _ => (
+                false,
+                workload::Decisions {
+                    decided: 0,
+                    steps_after_stop: 0,
+                    hash: 0,
+                },
+                0,
+            ),
+        };
+        ok &= pass;
+        out::print(format_args!(
+            "{{\"item\":\"host_equality_rotor_decision\",\"variant\":\"{}\",\"episodes\":6,\"steps_per_episode\":{},\"decided\":{},\"decision_steps_after_stop_sum\":{},\"hash\":{},\"host_hash\":{},\"pass\":{}}}\n",
+            v.name(),
+            workload::EPISODE_STEPS,
+            d.decided,
+            d.steps_after_stop,
+            d.hash,
+            host_hash,
+            pass
+        ));
+    }
+    ok
 }
 
 /// The estimator's host equality: every estimate of the realistic and the stressed stream
@@ -400,7 +427,7 @@ fn memory() {
 /// Peak stack of one `Controller::step` of each variant (stack painting), on step 1 of the
 /// trajectory after step 0 warmed the controller up.
 fn stack_peaks(traj: &Trajectory) {
-    for v in Variant::ORIGINAL {
+    for v in trajectory::MEASURED {
         let Some(mut c) = workload::controller(v) else {
             continue;
         };

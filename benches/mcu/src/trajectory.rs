@@ -6,7 +6,7 @@
 //! | table | magic | header (after the magic) | record |
 //! |---|---|---|---|
 //! | inputs (`data/trajectory.bin`, written by `mmuav-sim export-trajectory`) | `MMUAVTI1` | steps u32, 0 u32 | dt, [`Measurement`] (16 words), [`Reference`] (18 words): [`INPUT_WORDS`] f32 |
-//! | host commands (`$OUT_DIR/host_commands.bin`, written by `build.rs`) | `MMUAVTC1` | steps u32, variants u32 | per variant in `Variant::ORIGINAL` order: [`COMMAND_WORDS`] f32 |
+//! | host commands (`$OUT_DIR/host_commands.bin`, written by `build.rs`) | `MMUAVTC1` | steps u32, variants u32 | per variant in [`MEASURED`] order: [`COMMAND_WORDS`] f32 |
 //!
 //! `build.rs` computes the host commands at build time: it replays the inputs through a fresh
 //! `Controller` of every variant (default configuration), compiled for the host from the same
@@ -14,6 +14,7 @@
 //!
 //! Included (`#[path]`) by the firmware, by `build.rs`, by host-sim/src/export.rs and by the host
 //! example `examples/mcu_items.rs`; it needs neither `std` nor `alloc`.
+use mmuav_core::controller::Variant;
 use mmuav_core::signals::{Command, Measurement, Reference};
 
 /// Magic of the inputs table.
@@ -31,7 +32,16 @@ pub const INPUT_WORDS: usize = 1 + MEASUREMENT_WORDS + REFERENCE_WORDS;
 /// Words of one stored command.
 pub const COMMAND_WORDS: usize = 15;
 /// Controller variants per step in the host-commands table.
-pub const VARIANTS: usize = 4;
+pub const VARIANTS: usize = 5;
+/// The variants the MCU table measures, in table order: `Variant::ORIGINAL` (the four that
+/// existed when the benchmark was written) and CSMC-DOB (the SITL's default, flown in PIL).
+pub const MEASURED: [Variant; VARIANTS] = [
+    Variant::Csmc,
+    Variant::AdaptiveT2,
+    Variant::Pt2fasmc,
+    Variant::Pt2fasmcType1,
+    Variant::CsmcDob,
+];
 /// `FIS_DIV` of the multi-rate items and of the second host-commands table
 /// (`$OUT_DIR/host_commands_multirate.bin`: the same variants with the multi-rate option on;
 /// `mmuav_core::control::multirate`).

@@ -14,11 +14,12 @@ use mmuav_core::allocation::RotorAllocator;
 use mmuav_core::control::observer::DisturbanceObserver;
 use mmuav_core::controller::{Controller, Variant};
 use mmuav_core::fuzzy::{Firing, Fis, RuleBase, SortOrder, TypeReducer};
+use mmuav_core::model::NominalModel;
 use mmuav_core::params::ControllerConfig;
-use mmuav_core::signals::{Command, Measurement, Reference};
+use mmuav_core::signals::{Command, Measurement, Reference, Status};
 
 use crate::trajectory::{
-    command_words, HostCommands, Trajectory, COMMAND_WORDS, STATUS_WORD, VARIANTS,
+    command_words, HostCommands, Trajectory, COMMAND_WORDS, MEASURED, STATUS_WORD, VARIANTS,
 };
 
 /// Everything measured, in output order.
@@ -65,11 +66,13 @@ pub enum Item {
     Pt2fasmcMultirateStepWorst,
     EstimatorStep,
     EstimatorStepWorst,
+    CsmcDobStep,
+    CsmcDobStepWorst,
 }
 
 impl Item {
     /// Every item, in output order.
-    pub const ALL: [Item; 39] = [
+    pub const ALL: [Item; 41] = [
         Item::CsmcStep,
         Item::AdaptiveT2Step,
         Item::Pt2fasmcStep,
@@ -109,6 +112,8 @@ impl Item {
         Item::Pt2fasmcMultirateStepWorst,
         Item::EstimatorStep,
         Item::EstimatorStepWorst,
+        Item::CsmcDobStep,
+        Item::CsmcDobStepWorst,
     ];
     /// Number of items.
     pub const COUNT: usize = Self::ALL.len();
@@ -160,6 +165,8 @@ impl Item {
             Item::AllocationWorst => "allocation_worst",
             Item::EstimatorStep => "estimator_step",
             Item::EstimatorStepWorst => "estimator_step_worst",
+            Item::CsmcDobStep => "csmc_dob_step",
+            Item::CsmcDobStepWorst => "csmc_dob_step_worst",
         }
     }
 
@@ -180,6 +187,18 @@ pub trait Probe {
     /// Records a per-item figure (e.g. the largest iteration count), combined over calls as
     /// `how` says.
     fn note(&mut self, _item: Item, _key: &'static str, _value: u32, _how: Keep) {}
+}
+
+/// Runs every call unmeasured and no item (only the host-equality comparisons run).
+pub struct Unmeasured;
+
+impl Probe for Unmeasured {
+    fn measure<R>(&mut self, _item: Item, f: impl FnOnce() -> R) -> R {
+        f()
+    }
+    fn wants(&self, _item: Item) -> bool {
+        false
+    }
 }
 
 /// How [`Probe::note`] combines the values of one figure.
@@ -224,15 +243,16 @@ pub fn within_tolerance(k: usize, target: f32, host: f32) -> bool {
     (target - host).abs() <= REL_TOL * host.abs().max(1.0)
 }
 
-fn variant_items(v: Variant) -> (Item, Item) {
+pub fn variant_items(v: Variant) -> (Item, Item) {
     match v {
         Variant::Csmc => (Item::CsmcStep, Item::CsmcStepWorst),
         Variant::AdaptiveT2 => (Item::AdaptiveT2Step, Item::AdaptiveT2StepWorst),
         Variant::Pt2fasmc => (Item::Pt2fasmcStep, Item::Pt2fasmcStepWorst),
         Variant::Pt2fasmcType1 => (Item::Pt2fasmcType1Step, Item::Pt2fasmcType1StepWorst),
-        // Not measured on the MCU (only `Variant::ORIGINAL` is replayed): the item of the
-        // variant with the same code path.
-        Variant::CsmcPaper | Variant::CsmcDob => (Item::CsmcStep, Item::CsmcStepWorst),
+        Variant::CsmcDob => (Item::CsmcDobStep, Item::CsmcDobStepWorst),
+        // Not measured on the MCU (only `MEASURED` is replayed): the item of the variant with
+        // the same code path.
+        Variant::CsmcPaper => (Item::CsmcStep, Item::CsmcStepWorst),
         Variant::Pt2fasmcUsd => (Item::Pt2fasmcStep, Item::Pt2fasmcStepWorst),
     }
 }
@@ -263,7 +283,7 @@ pub fn replay_config<P: Probe>(
         first_failed_step: u32::MAX,
         ..Equality::default()
     }; VARIANTS];
-    for (vi, v) in Variant::ORIGINAL.iter().copied().enumerate() {
+    for (vi, v) in MEASURED.iter().copied().enumerate() {
         let (item, _) = variant_items(v);
         let Some(e) = eq.get_mut(vi) else { break };
         let Ok(mut c) = Controller::new(v, cfg) else {
@@ -442,16 +462,161 @@ fn stressed(rng: &mut Rng, m: &Measurement, r: &Reference) -> (Measurement, Refe
 }
 
 /// Full steps of each variant on stressed inputs (see [`stressed`]), along the trajectory's
-/// references.
+/// references, then the rotor-loss episodes of [`rotor_loss_episodes`] (the monitor's decision
+/// step and the steps after it, which the random inputs never reach).
 pub fn worst_steps<P: Probe>(p: &mut P, traj: &Trajectory) {
-    for v in Variant::ORIGINAL {
+    for v in MEASURED {
         let (_, item) = variant_items(v);
         if !p.wants(item) {
             continue;
         }
         let Some(mut c) = controller(v) else { continue };
         stressed_steps(p, traj, item, item, &mut c);
+        let _ = rotor_loss_episodes(p, item, v, traj);
     }
+}
+
+/// Control period of the rotor-loss episodes, s: the scenarios' 1 kHz (the stored trajectory's
+/// 10 ms would put the monitor's 20 ms persistence window at two steps).
+pub const EPISODE_DT: f32 = 1e-3;
+/// Healthy steps of an episode before the rotor stops.
+pub const EPISODE_HEALTHY: usize = 50;
+/// Steps of an episode (the decision comes about 30 ms after the stop at the defaults, so
+/// about 20 steps after it are measured too).
+pub const EPISODE_STEPS: usize = 100;
+
+/// What one variant's [`rotor_loss_episodes`] gave.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Decisions {
+    /// Episodes in which the monitor decided (one per rotor when it finds every rotor).
+    pub decided: u32,
+    /// The steps of the decisions, after the stop, summed over the episodes.
+    pub steps_after_stop: u32,
+    /// FNV-1a hash of every command word's bits of every episode.
+    pub hash: u32,
+}
+
+/// FNV-1a over the bits of `w`, continuing from `h`.
+pub fn fnv1a(mut h: u32, w: &[f32]) -> u32 {
+    for v in w {
+        for b in v.to_bits().to_le_bytes() {
+            h ^= u32::from(b);
+            h = h.wrapping_mul(0x0100_0193);
+        }
+    }
+    h
+}
+
+/// Bytes of one variant's [`Decisions`] in the host's table: decided, steps_after_stop, hash,
+/// each u32 little-endian.
+pub const DECISION_RECORD: usize = 12;
+
+/// `d` as the host's table stores it.
+pub fn decision_record(d: &Decisions) -> [u8; DECISION_RECORD] {
+    let mut b = [0u8; DECISION_RECORD];
+    for (dst, w) in b
+        .chunks_exact_mut(4)
+        .zip([d.decided, d.steps_after_stop, d.hash])
+    {
+        dst.copy_from_slice(&w.to_le_bytes());
+    }
+    b
+}
+
+/// Variant `vi`'s record (in `MEASURED` order) from the host's table.
+pub fn decision_at(table: &[u8], vi: usize) -> Option<Decisions> {
+    let rec = table.get(vi * DECISION_RECORD..(vi + 1) * DECISION_RECORD)?;
+    let w = |k: usize| -> Option<u32> {
+        let b: [u8; 4] = rec.get(4 * k..4 * k + 4)?.try_into().ok()?;
+        Some(u32::from_le_bytes(b))
+    };
+    Some(Decisions {
+        decided: w(0)?,
+        steps_after_stop: w(1)?,
+        hash: w(2)?,
+    })
+}
+
+/// FNV-1a's offset basis.
+pub const FNV_BASIS: u32 = 0x811C_9DC5;
+
+/// The rotor monitor's decision in closed loop, without the simulator: for each rotor, a fresh
+/// controller of `v` holds hover at the stored trajectory's first reference (position, yaw and
+/// joints; every rate and acceleration 0) over the controller's own nominal model
+/// (`NominalModel::at`: the channels `phi, theta, psi, z` integrate `f + g U` with `U` what the
+/// commanded forces give through the rotor map (6), semi-implicit Euler at [`EPISODE_DT`]; x, y
+/// and the joints stay at the reference), and after [`EPISODE_HEALTHY`] steps the rotor gives no
+/// force. The monitor's residual then sees the lost rotor's column and decides (the allocation
+/// rebuilt for five rotors, yaw relaxed): the step the MCU table's random stressed inputs never
+/// contain, CSMC's most expensive one in PIL (docs/performance.md). The steps from the stop on
+/// are measured as `item` (the healthy ones are not: they would only dilute the stressed
+/// median); the decisions are noted (`rotor_decisions`). Deterministic `f32`: the firmware
+/// compares the hash with the host's (build.rs).
+pub fn rotor_loss_episodes<P: Probe>(
+    p: &mut P,
+    item: Item,
+    v: Variant,
+    traj: &Trajectory,
+) -> Option<Decisions> {
+    let phys = ControllerConfig::default().physical;
+    let rotors = RotorAllocator::new(&phys);
+    let r0 = traj.step(0)?.reference;
+    let r = Reference {
+        position: r0.position,
+        yaw: r0.yaw,
+        joint: r0.joint,
+        ..Reference::default()
+    };
+    let mut out = Decisions {
+        decided: 0,
+        steps_after_stop: 0,
+        hash: FNV_BASIS,
+    };
+    for rotor in 0..6 {
+        let mut c = controller(v)?;
+        let mut m = Measurement {
+            attitude: [0.0, 0.0, r.yaw],
+            position: r.position,
+            joint: r.joint,
+            ..Measurement::default()
+        };
+        let mut tau = [0.0f32; 2];
+        let mut decided = false;
+        for k in 0..EPISODE_STEPS {
+            let cmd = if p.wants(item) && k >= EPISODE_HEALTHY {
+                p.measure(item, || c.step(EPISODE_DT, black_box(&m), &r))
+            } else {
+                c.step(EPISODE_DT, &m, &r)
+            };
+            if k >= EPISODE_HEALTHY {
+                p.note(item, "status_bits", u32::from(cmd.status.0), Keep::Or);
+            }
+            out.hash = fnv1a(out.hash, &command_words(&cmd));
+            if !decided && cmd.status.contains(Status::ROTOR_FAULT_DETECTED) {
+                decided = true;
+                out.decided += 1;
+                out.steps_after_stop += k.saturating_sub(EPISODE_HEALTHY) as u32;
+                p.note(item, "rotor_decisions", 1, Keep::Sum);
+            }
+            let mut forces = cmd.rotor_forces;
+            if k >= EPISODE_HEALTHY {
+                if let Some(f) = forces.get_mut(rotor) {
+                    *f = 0.0;
+                }
+            }
+            let u = rotors.forward(&forces);
+            let nom = NominalModel::at(&phys, &m, tau);
+            let acc: [f32; 4] = core::array::from_fn(|ch| nom.f[ch] + nom.g[ch] * u[ch]);
+            for ((w, a), acc) in m.attitude_rate.iter_mut().zip(&mut m.attitude).zip(acc) {
+                *w += EPISODE_DT * acc;
+                *a += EPISODE_DT * *w;
+            }
+            m.velocity[2] += EPISODE_DT * acc[3];
+            m.position[2] += EPISODE_DT * m.velocity[2];
+            tau = cmd.tau;
+        }
+    }
+    Some(out)
 }
 
 /// [`WORST_STEPS`] steps of `c` measured as `item`, spread along the trajectory, on the
