@@ -42,7 +42,7 @@ use crate::allocation::RotorAllocator;
 use crate::control::actuator_model::{ActuatorInput, ActuatorModel};
 use crate::control::adaptive::{AdaptiveModel, ChannelEstimate};
 use crate::control::design::{design, Design, LoopGains};
-use crate::control::lag_surface::LagSurface;
+use crate::control::lag_surface::{DelayBound, LagSurface};
 use crate::control::multirate::Schedule;
 use crate::control::observer::DisturbanceObserver;
 use crate::control::virtual_control::CommandFilter;
@@ -91,6 +91,9 @@ pub struct Controller {
     /// The stated actuators' part of each surface ([`crate::control::lag_surface`]), taken out
     /// of `s` before the adaptive laws read it; 0 (and not run) on the ideal vehicle.
     lag: LagSurface,
+    /// The bound on the part of each surface an unstated delay within the budget puts in
+    /// (rule 11c of [`crate::control::design`]), the adaptive laws' moving dead zone.
+    delay_bound: DelayBound,
 }
 
 /// The control period the first loop design assumes (1 kHz); [`Controller::step`] redoes the
@@ -158,6 +161,7 @@ impl Controller {
             schedule: Self::schedule_of(cfg),
             act: ActuatorModel::new(&cfg.bounds, DESIGN_DT0),
             lag: LagSurface::new(),
+            delay_bound: DelayBound::new(),
         })
     }
 
@@ -447,6 +451,7 @@ impl Controller {
         }
         self.tau_prev = [0.0; 2];
         self.lag.reset();
+        self.delay_bound.reset();
     }
 
     fn log_transitions(&mut self, now: Status) {

@@ -303,6 +303,9 @@ pub struct VehicleBounds {
     pub rate_lag_s: f32,
     /// Group delay of the estimator's filter on the joint rates, s.
     pub joint_rate_lag_s: f32,
+    /// The delay budget `T_u`: an extra transport delay, not stated above, that every loop
+    /// must tolerate (rule 11 of [`crate::control::design`]), s. 0 = none (the ideal vehicle).
+    pub delay_uncertainty_s: f32,
 }
 
 impl VehicleBounds {
@@ -551,6 +554,7 @@ param_table! {
     "VB_DELAY", 0.0, 1.0, "stated transport delay, s (ours)", |c| c.bounds.delay_s;
     "VB_LAG_RATE", 0.0, 1.0, "stated body-rate filter group delay, s (ours)", |c| c.bounds.rate_lag_s;
     "VB_LAG_QD", 0.0, 1.0, "stated joint-rate filter group delay, s (ours)", |c| c.bounds.joint_rate_lag_s;
+    "VB_DELAY_U", 0.0, 1.0, "delay budget: unstated extra delay every loop tolerates, s (ours)", |c| c.bounds.delay_uncertainty_s;
     "FDI_ON", 0.0, 1.0, "rotor monitor decides and reconfigures: 1 on, 0 off (ours)", |c| c.fdi.enable;
     "FDI_KAPPA", 1.0, 1e3, "rotor monitor residual observer gain, 1/s (ours)", |c| c.fdi.kappa;
     "FDI_COS_MIN", 0.5, 1.0, "rotor monitor least cosine to a rotor column (ours)", |c| c.fdi.cos_min;

@@ -68,6 +68,12 @@ pub struct ActuatorSpec {
     /// control period: the command computed from the samples of step k acts from step k+1).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub delay_s: Option<f64>,
+    /// The delay budget `T_u`, s: an extra transport delay, beyond `delay_s`, that the
+    /// controller's loops are designed to tolerate (`VB_DELAY_U`, rule 11 of
+    /// `mmuav_core::control::design`). Not part of the plant: the plant's delay is `delay_s`.
+    /// Default 0 (no budget).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub delay_uncertainty_s: Option<f64>,
 }
 
 /// The actuator model of one run, resolved from an [`ActuatorSpec`] and the control period.
@@ -83,6 +89,8 @@ pub struct ActuatorModel {
     pub arm_tau_s: f64,
     /// Transport delay in whole control periods.
     pub delay_periods: usize,
+    /// The delay budget stated to the controller, s (not applied to the plant).
+    pub delay_uncertainty_s: f64,
 }
 
 impl ActuatorSpec {
@@ -101,6 +109,7 @@ impl ActuatorSpec {
             ("rotor_tau_down_s", self.rotor_tau_down_s, MAX_TAU_S),
             ("arm_tau_s", self.arm_tau_s, MAX_TAU_S),
             ("delay_s", self.delay_s, MAX_DELAY_S),
+            ("delay_uncertainty_s", self.delay_uncertainty_s, MAX_DELAY_S),
         ];
         for (key, v, max) in keys {
             let Some(v) = v else { continue };
@@ -132,6 +141,7 @@ impl ActuatorSpec {
                 rotor_tau_down_s: 0.0,
                 arm_tau_s: 0.0,
                 delay_periods: 0,
+                delay_uncertainty_s: 0.0,
             };
         }
         let delay = self.delay_s.unwrap_or(dt);
@@ -141,6 +151,7 @@ impl ActuatorSpec {
             rotor_tau_down_s: self.rotor_tau_down_s.unwrap_or(DEFAULT_ROTOR_TAU_DOWN_S),
             arm_tau_s: self.arm_tau_s.unwrap_or(DEFAULT_ARM_TAU_S),
             delay_periods: (delay / dt).round() as usize,
+            delay_uncertainty_s: self.delay_uncertainty_s.unwrap_or(0.0),
         }
     }
 }
@@ -447,6 +458,28 @@ mod tests {
                 },
                 "actuators.delay_s",
             ),
+            (
+                ActuatorSpec {
+                    delay_uncertainty_s: Some(-0.01),
+                    ..Default::default()
+                },
+                "actuators.delay_uncertainty_s",
+            ),
+            (
+                ActuatorSpec {
+                    delay_uncertainty_s: Some(f64::NAN),
+                    ..Default::default()
+                },
+                "actuators.delay_uncertainty_s",
+            ),
+            (
+                ActuatorSpec {
+                    ideal: true,
+                    delay_uncertainty_s: Some(0.01),
+                    ..Default::default()
+                },
+                "actuators.delay_uncertainty_s",
+            ),
         ] {
             let e = spec.validate().unwrap_err();
             assert!(e.contains(key), "{key}: {e}");
@@ -462,6 +495,8 @@ mod tests {
         assert_eq!(m.rotor_tau_up_s, DEFAULT_ROTOR_TAU_UP_S);
         assert_eq!(m.rotor_tau_down_s, DEFAULT_ROTOR_TAU_DOWN_S);
         assert_eq!(m.arm_tau_s, DEFAULT_ARM_TAU_S);
+        // no budget unless the file states one
+        assert_eq!(m.delay_uncertainty_s, 0.0);
         let d = |s: f64| {
             ActuatorSpec {
                 delay_s: Some(s),

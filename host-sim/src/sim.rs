@@ -334,7 +334,8 @@ fn noise_to_core(n: &NoiseSpec, cfg: &mut ControllerConfig) {
 }
 
 /// The scenario's actuators are what the designer states about them
-/// (`mmuav_core::actuator_model`, `VB_TAU_UP`, `VB_TAU_DOWN`, `VB_TAU_ARM`, `VB_DELAY`): the
+/// (`mmuav_core::actuator_model`, `VB_TAU_UP`, `VB_TAU_DOWN`, `VB_TAU_ARM`, `VB_DELAY`; the
+/// delay budget `VB_DELAY_U` from `delay_uncertainty_s`): the
 /// controller's observers and adaptive laws take the modelled applied input, and the loop design
 /// sizes the loops from the lags. Ideal actuators state nothing (every bound 0: the paper's
 /// controller, bit for bit). The delay is stated in whole control periods, as the plant has it.
@@ -347,6 +348,7 @@ fn actuators_to_core(a: &ActuatorModel, dt: f64, cfg: &mut ControllerConfig) {
     b.rotor_tau_down_s = a.rotor_tau_down_s as f32;
     b.arm_tau_s = a.arm_tau_s as f32;
     b.delay_s = (a.delay_periods as f64 * dt) as f32;
+    b.delay_uncertainty_s = a.delay_uncertainty_s as f32;
 }
 
 /// With real sensors the estimator's rate filters are part of each loop's lag: their group delay

@@ -97,6 +97,41 @@
 //!     the real actuators (x ISE after 5 s 0.032 against 3.5e-5). Instant actuators: applied =
 //!     command (bit for bit).
 //!
+//! 11. The delay budget (issue 18): the vehicle bounds state `T_u`
+//!     ([`VehicleBounds::delay_uncertainty_s`]), an extra transport delay nobody models that
+//!     every loop must tolerate (a margin, not a model: the actuator model and rule 9 do not
+//!     see it). With `T_u > 0`:
+//!     (a) rule 2's corner is taken at the delay `T + T_u` (and rule 3's layer and rule 8's
+//!     cascade follow it);
+//!     (b) the observers: `kappa'` is also at most the largest `kappa` for which the loop with
+//!     the observer stays robustly stable against the actuator error with the budget, by the
+//!     small-gain test on the whole loop (not on `Q` alone, as rule 4 checked). The channel
+//!     `e_ddot = -(U_a - U)` with the law's linear part `U = C x + alpha_hat`,
+//!     `C(s) = lambda s + (k/phi')(s + lambda)` and the observer
+//!     `alpha_hat = Q (s^2 x - M U)`, `Q = kappa/(s + kappa)`, has at the plant input the
+//!     complementary sensitivity `T_i = (C + Q s^2) M / (s^2 + C M)`, and is stable for every
+//!     multiplicative actuator error with `sup_w |Delta T_i| < 1` (Zhou, Doyle and Glover,
+//!     *Robust and Optimal Control*, 1996, thm 8.5). The observers of `U1..U4` read the
+//!     command (`M = 1`): `Delta = e^(-s(T + T_u))/(1 + s tau) - 1`, with rule 2's `T` and
+//!     `tau`; the arm's reads the model of the stated actuator (`M = e^(-sT)/(1 + s tau_arm)`,
+//!     rule 10), so only the unmodelled part is `Delta = e^(-s(T_u + T_qd)) - 1` (the joint-rate
+//!     filter's group delay `T_qd` is not in the model either). `kappa'` is found by bisection
+//!     on `[0, kappa']`, `sup` on a log grid 0.1..1e4 rad/s. Rule 4's `sup |Delta Q|` misses
+//!     the sliding loop's part: at Table 4's `kappa = 120` with 25 ms and 1 ms it is 0.78,
+//!     while `sup |Delta T_i|` is 0.91 and the linear loop's delay margin only 2.2 ms
+//!     (docs/results.md, "Delay budget"). `U5, U6` have no actuator of their own: unchanged.
+//!     (c) the adaptive laws of the fuzzy variants on `U1..U4` and the joints: an unstated
+//!     delay `T_u` puts the error `l_u = g_hat (U(t) - U(t - T_u))` into `s_hat` (rule 9 does
+//!     not know it), `|l_u| <= g_hat T_u sup |U_dot|` over the last `T_u`, and through the
+//!     in-layer surface dynamics `s_dot = -(k/phi') s + l_u` its part of `s_hat` is at most
+//!     `y` with `y_dot = -(k/phi') y + g_hat T_u |U_dot|` (the arm: `|(B_hat tau_dot)_i| T_u`).
+//!     The laws' dead zone is `max(s0, y)` (Ioannou and Sun, *Robust Adaptive Control*, 8.5:
+//!     a dead zone for unmodelled dynamics with a bound that moves with a measured signal), so
+//!     they do not learn the unstated delay as a loss of gain; a steady fault (`U_dot` small)
+//!     still enters (rule 5's `s0` again). No new gain: `k`, `phi'`, `g_hat`, `B_hat` are the
+//!     laws' own.
+//!     `T_u = 0`: none of this runs (bit for bit).
+//!
 //! Every quantity is computed in `f32` from the stated bounds; nothing here was fitted to a
 //! simulated outcome (rule 10's choice of input is the exception, stated there). Derivation
 //! and numbers: `docs/paper-mapping.md`, "Loop design".
@@ -153,6 +188,8 @@ pub struct Design {
     pub corner: [f32; 8],
     /// The control period the design was made for, s.
     pub dt: f32,
+    /// The delay budget `T_u` the laws' moving dead zone is sized from (rule 11c), s; 0 = none.
+    pub delay_budget: f32,
 }
 
 /// The corner `omega` solving `atan(omega tau) + omega T = PHASE_MARGIN` (rule 2); infinite
@@ -185,6 +222,94 @@ pub fn loop_corner(tau: f32, delay: f32) -> f32 {
     lo
 }
 
+/// The actuator error a loop's observer must tolerate (rule 11b).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LoopActuator {
+    /// Lag of the actuator error, s (`M = 1`: the stated lag; `M` = the model: none).
+    pub tau: f32,
+    /// Delay of the actuator error, s.
+    pub delay: f32,
+    /// The observer's model `M` of the actuator: its lag, s.
+    pub model_tau: f32,
+    /// The observer's model `M`: its delay, s.
+    pub model_delay: f32,
+    /// `true`: the observer reads the model `M` and `Delta = e^(-s delay) - 1` is what the
+    /// model misses; `false`: `M = 1` and `Delta = e^(-s delay)/(1 + s tau) - 1`.
+    pub model_exact: bool,
+}
+
+/// Complex product and quotient on `(re, im)` pairs (the core has no complex type; only
+/// rule 11b's frequency sweep needs one).
+fn cmul(a: (f32, f32), b: (f32, f32)) -> (f32, f32) {
+    (a.0 * b.0 - a.1 * b.1, a.0 * b.1 + a.1 * b.0)
+}
+fn cdiv(a: (f32, f32), b: (f32, f32)) -> (f32, f32) {
+    let d = b.0 * b.0 + b.1 * b.1;
+    if d > 0.0 {
+        ((a.0 * b.0 + a.1 * b.1) / d, (a.1 * b.0 - a.0 * b.1) / d)
+    } else {
+        (f32::INFINITY, 0.0)
+    }
+}
+fn cabs(a: (f32, f32)) -> f32 {
+    hypot(a.0, a.1)
+}
+/// `e^(-j w t) / (1 + j w tau)`.
+fn lag_delay(w: f32, tau: f32, t: f32) -> (f32, f32) {
+    cdiv((libm::cosf(w * t), -libm::sinf(w * t)), (1.0, w * tau))
+}
+
+/// `sup_w |Delta(jw) T_i(jw)|` of rule 11b for observer gain `kappa`, slope `lambda`,
+/// in-layer gain `kp = k/phi'` and the actuator error `a`, on a log grid of 0.1..1e4 rad/s
+/// (40 points a decade).
+pub fn loop_small_gain(kappa: f32, lambda: f32, kp: f32, a: &LoopActuator) -> f32 {
+    let mut m = 0.0f32;
+    for n in 0..=200 {
+        let w = libm::powf(10.0, -1.0 + 5.0 * n as f32 / 200.0);
+        let s2 = (-w * w, 0.0);
+        // C = lambda s + kp (s + lambda)
+        let c = (kp * lambda, (lambda + kp) * w);
+        let q = cdiv((kappa, 0.0), (kappa, w));
+        let (mm, delta) = if a.model_exact {
+            let d = lag_delay(w, 0.0, a.delay);
+            (lag_delay(w, a.model_tau, a.model_delay), (d.0 - 1.0, d.1))
+        } else {
+            let d = lag_delay(w, a.tau, a.delay);
+            ((1.0, 0.0), (d.0 - 1.0, d.1))
+        };
+        let qs2 = cmul(q, s2);
+        let num = cmul((c.0 + qs2.0, c.1 + qs2.1), mm);
+        let cm = cmul(c, mm);
+        let ti = cdiv(num, (s2.0 + cm.0, s2.1 + cm.1));
+        let v = cabs(cmul(delta, ti));
+        if v.is_finite() {
+            m = m.max(v);
+        } else {
+            return f32::INFINITY;
+        }
+    }
+    m
+}
+
+/// The largest `kappa` in `[0, kappa_max]` with `loop_small_gain < 1` (rule 11b), by
+/// bisection (32 halvings); `kappa_max` when it already holds there, 0 when it fails for
+/// every `kappa` tried.
+pub fn observer_bound(kappa_max: f32, lambda: f32, kp: f32, a: &LoopActuator) -> f32 {
+    if loop_small_gain(kappa_max, lambda, kp, a) < 1.0 {
+        return kappa_max;
+    }
+    let (mut lo, mut hi) = (0.0f32, kappa_max);
+    for _ in 0..32 {
+        let mid = 0.5 * (lo + hi);
+        if loop_small_gain(mid, lambda, kp, a) < 1.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    lo
+}
+
 fn hypot(a: f32, b: f32) -> f32 {
     libm::sqrtf(a * a + b * b)
 }
@@ -199,9 +324,14 @@ pub fn design(g: &Gains, b: &VehicleBounds, lg: &LoopGains, grav: f32, dt: f32) 
     // rule 2: the slower rotor constant (spin-down), the delay plus the group delay of the
     // filter on the rate each loop reads
     let rotor_tau = b.rotor_tau_up_s.max(b.rotor_tau_down_s);
-    let corner_att = loop_corner(rotor_tau, b.delay_s + b.rate_lag_s);
-    let corner_ch = loop_corner(rotor_tau, b.delay_s);
-    let corner_arm = loop_corner(b.arm_tau_s, b.delay_s + b.joint_rate_lag_s);
+    // rule 11a: the corners hold the delay budget as well
+    let t_u = b.delay_uncertainty_s.max(0.0);
+    let delay_att = b.delay_s + b.rate_lag_s + t_u;
+    let delay_ch = b.delay_s + t_u;
+    let delay_arm = b.delay_s + b.joint_rate_lag_s + t_u;
+    let corner_att = loop_corner(rotor_tau, delay_att);
+    let corner_ch = loop_corner(rotor_tau, delay_ch);
+    let corner_arm = loop_corner(b.arm_tau_s, delay_arm);
     let mut d = Design {
         boundary: g.boundary,
         boundary_arm: lg.boundary_arm,
@@ -215,6 +345,7 @@ pub fn design(g: &Gains, b: &VehicleBounds, lg: &LoopGains, grav: f32, dt: f32) 
             corner_arm,
         ],
         dt,
+        delay_budget: t_u,
     };
     // per index: (noise on e, noise on e_dot, noise of the measured rate the observer reads)
     let mut sig: [(f32, f32, f32); 8] = [
@@ -292,6 +423,28 @@ pub fn design(g: &Gains, b: &VehicleBounds, lg: &LoopGains, grav: f32, dt: f32) 
         let mut kap = kap0;
         if sv > 0.0 {
             kap = kap.min(OBSERVER_NOISE_SHARE * (k - eta_of(i)).max(0.0) / (q * sv));
+        }
+        // rule 11b: the whole loop robustly stable against the actuator error with the budget
+        if t_u > 0.0 && i != 4 && i != 5 && phi > 0.0 {
+            let act = if i < 6 {
+                let delay = if i < 3 { delay_att } else { delay_ch };
+                LoopActuator {
+                    tau: rotor_tau,
+                    delay,
+                    model_tau: 0.0,
+                    model_delay: 0.0,
+                    model_exact: false,
+                }
+            } else {
+                LoopActuator {
+                    tau: b.arm_tau_s,
+                    delay: t_u + b.joint_rate_lag_s,
+                    model_tau: b.arm_tau_s,
+                    model_delay: b.delay_s,
+                    model_exact: true,
+                }
+            };
+            kap = kap.min(observer_bound(kap, lam, k / phi, &act));
         }
         // rule 5
         let s0 = (g.dead_zone * phi).max(q * sigma_s);
@@ -514,6 +667,68 @@ mod tests {
         // Table 4's gains: the attitude loops are not slowed, nor are x, y
         let (g4, lg4) = table4();
         assert_eq!(design(&g4, &b, &lg4, 9.81, 1e-3).boundary, g4.boundary);
+    }
+
+    /// Rule 11: the real-vehicle files' budget `T_u = 10 ms` (rotor 12.5/25 ms, arm 5 ms,
+    /// 1 ms delay, true state). (a) the corners hold `T + T_u`; (b) every observer of
+    /// `U1..U4` and of the arm is lowered until the whole loop's small-gain test holds with
+    /// the budget (Table 4's 120 1/s fails it: 1.23 for the rotors), x and y keep theirs; the
+    /// figures agree with an independent f64 sweep (35.3 and 60.9 1/s, the python check of
+    /// docs/results.md within 1 %); (c) the budget reaches the laws; `T_u = 0` changes nothing.
+    #[test]
+    fn delay_budget_lowers_the_observers_until_the_loop_holds_it() {
+        let (g, lg) = table4();
+        let b = VehicleBounds {
+            rotor_tau_up_s: 0.0125,
+            rotor_tau_down_s: 0.025,
+            arm_tau_s: 0.005,
+            delay_s: 0.001,
+            ..VehicleBounds::default()
+        };
+        let before = design(&g, &b, &lg, 9.81, 1e-3);
+        let budget = VehicleBounds {
+            delay_uncertainty_s: 0.01,
+            ..b
+        };
+        let d = design(&g, &budget, &lg, 9.81, 1e-3);
+        std::println!("T_u 10 ms: {d:?}");
+        assert_eq!(before.delay_budget, 0.0);
+        assert_eq!(d.delay_budget, 0.01);
+        assert_eq!(before.kappa, g.kappa);
+        assert_eq!(d.corner[3], loop_corner(0.025, 0.011));
+        assert_eq!(d.corner[6], loop_corner(0.005, 0.011));
+        let ch = LoopActuator {
+            tau: 0.025,
+            delay: 0.011,
+            model_tau: 0.0,
+            model_delay: 0.0,
+            model_exact: false,
+        };
+        assert!(loop_small_gain(120.0, 1.0, 20.0, &ch) > 1.2);
+        for i in 0..4 {
+            assert!(d.kappa[i] < g.kappa[i], "{i}");
+            let kp = g.k[i] / d.boundary[i];
+            assert!(
+                loop_small_gain(d.kappa[i], g.lambda[i], kp, &ch) < 1.0,
+                "{i}"
+            );
+            // the largest such: 1 % more fails
+            assert!(
+                loop_small_gain(d.kappa[i] * 1.01, g.lambda[i], kp, &ch) >= 1.0,
+                "{i}"
+            );
+        }
+        assert!((d.kappa[3] - 35.3).abs() < 0.4, "{}", d.kappa[3]);
+        assert_eq!((d.kappa[4], d.kappa[5]), (g.kappa[4], g.kappa[5]));
+        for i in 0..2 {
+            assert!(
+                (d.kappa_arm[i] - [60.9, 62.8][i]).abs() < 0.7,
+                "{:?}",
+                d.kappa_arm
+            );
+            // the arm's layer widened to the corner at T + T_u
+            assert!(g.k_arm[i] / d.boundary_arm[i] <= d.corner[6 + i] * 1.0001);
+        }
     }
 
     /// Rule 4's argument: the disturbance observer on the command (csmc-dob) with the stated

@@ -123,6 +123,78 @@ impl LagSurface {
     }
 }
 
+/// Rule 11c of [`crate::control::design`]: the bound `y` on the part of `s_hat` that an
+/// unstated extra delay up to the budget `T_u` puts in, per surface (six channels, then the
+/// joints 6, 7). The delay turns the applied input `U(t)` into `U(t - T_u)`, an error
+/// `l_u = g_hat (U(t) - U(t - T_u))` that (L2) does not know, `|l_u| <= g_hat T_u sup |U_dot|`;
+/// through the in-layer surface dynamics `s_dot = -(k/phi) s + l_u` its part of `s_hat` is at
+/// most `y`, `y_dot = -(k/phi) y + g_hat T_u |U_dot|` (the arm: `|(B_hat tau_dot)_i| T_u`).
+/// Forward Euler at the control period as (L2): `y += -dt (k/phi) y + T_u |g_hat dU|`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct DelayBound {
+    y: [f32; 8],
+    /// The commands of the last step: `U1..U4` at 0..3, `tau1, tau2` at 6, 7.
+    last: [f32; 8],
+    started: bool,
+}
+
+impl DelayBound {
+    /// `y = 0` everywhere.
+    pub const fn new() -> Self {
+        DelayBound {
+            y: [0.0; 8],
+            last: [0.0; 8],
+            started: false,
+        }
+    }
+
+    /// The bound `y` of surface `i` (0 out of range).
+    pub fn bound(&self, i: usize) -> f32 {
+        self.y.get(i).copied().unwrap_or(0.0)
+    }
+
+    /// One step over `dt` with budget `t_u`: `poles` the in-layer poles `k/phi` of the eight
+    /// surfaces, `u` the commanded `U1..U4` with their `g_hat`, `tau` the commanded arm
+    /// torques with `B_hat`. The first step only remembers the commands (no increment yet).
+    /// `U5, U6` (indices 4, 5) have no actuator of their own: their bound stays 0. A
+    /// non-finite result restarts that bound at 0.
+    pub fn update(
+        &mut self,
+        dt: f32,
+        t_u: f32,
+        poles: &[f32; 8],
+        (u, g_hat): (&[f32; 4], &[f32; 4]),
+        (tau, b_hat): (&[f32; 2], &[[f32; 2]; 2]),
+    ) {
+        let now = [u[0], u[1], u[2], u[3], 0.0, 0.0, tau[0], tau[1]];
+        if !self.started {
+            self.last = now;
+            self.started = true;
+            return;
+        }
+        let d = |i: usize| now[i & 7] - self.last[i & 7];
+        let mut inc = [0.0f32; 8];
+        for i in 0..4 {
+            inc[i] = libm::fabsf(g_hat[i] * d(i));
+        }
+        let (d6, d7) = (d(6), d(7));
+        inc[6] = libm::fabsf(b_hat[0][0] * d6 + b_hat[0][1] * d7);
+        inc[7] = libm::fabsf(b_hat[1][0] * d6 + b_hat[1][1] * d7);
+        for i in [0usize, 1, 2, 3, 6, 7] {
+            let i = i & 7;
+            let decay = (1.0 - dt * poles[i]).clamp(0.0, 1.0);
+            let next = self.y[i] * decay + t_u * inc[i];
+            self.y[i] = if next.is_finite() { next } else { 0.0 };
+        }
+        self.last = now;
+    }
+
+    /// Back to `y = 0`, no remembered command.
+    pub fn reset(&mut self) {
+        *self = Self::new();
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -193,6 +265,38 @@ mod tests {
             (s_hat_lag - s_ideal).abs() < 0.02 * s_ideal,
             "{s_hat_lag} vs {s_ideal}"
         );
+    }
+
+    /// Rule 11c: under a command ramp `U = r t` the bound settles at
+    /// `g_hat T_u r / (k/phi)`, the in-layer surface's response to the delay error
+    /// `g_hat T_u r` of that ramp; the channel that did not move and `U5, U6` stay at 0; a
+    /// constant command (a steady fault) lets it decay.
+    #[test]
+    fn delay_bound_is_the_surface_response_to_the_delay_error() {
+        let mut b = DelayBound::new();
+        let (dt, t_u, pole, g, r) = (1e-3f32, 0.01f32, 20.0f32, 48.5f32, 0.2f32);
+        let poles = [pole; 8];
+        let bh = [[10.0, 0.0], [0.0, 10.0]];
+        for n in 0..2000 {
+            let u = [r * n as f32 * dt, 0.0, 0.0, 0.0];
+            b.update(dt, t_u, &poles, (&u, &[g; 4]), (&[0.0; 2], &bh));
+        }
+        let want = g * t_u * r / pole;
+        assert!(
+            (b.bound(0) - want).abs() < 0.01 * want,
+            "{} vs {want}",
+            b.bound(0)
+        );
+        assert_eq!(
+            (b.bound(1), b.bound(4), b.bound(5), b.bound(6)),
+            (0.0, 0.0, 0.0, 0.0)
+        );
+        let held = [r * 2.0, 0.0, 0.0, 0.0];
+        for _ in 0..500 {
+            b.update(dt, t_u, &poles, (&held, &[g; 4]), (&[0.0; 2], &bh));
+        }
+        assert!(b.bound(0) < 1e-3 * want, "{}", b.bound(0));
+        assert_eq!(b.bound(9), 0.0);
     }
 
     #[test]

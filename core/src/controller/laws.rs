@@ -524,6 +524,29 @@ impl Controller {
                     *s = self.lag.corrected(i, *s);
                 }
             }
+            // rule 11c: the bound on what an unstated delay within the budget puts into
+            // each surface, the laws' moving dead zone (not run without a budget)
+            let t_u = self.design.delay_budget;
+            if t_u > 0.0 {
+                let (k_arm, boundary_arm) = self.arm_gains();
+                let poles: [f32; 8] = core::array::from_fn(|i| {
+                    let (k, phi) = if i < 6 {
+                        let k = self.switching_gain(i);
+                        (k, layer(g.boundary[i], k, dt))
+                    } else {
+                        let j = (i - 6) & 1;
+                        (k_arm[j], layer(boundary_arm[j], k_arm[j], dt))
+                    };
+                    if phi > 0.0 {
+                        k / phi
+                    } else {
+                        0.0
+                    }
+                });
+                let g_hat = [laws[0].g_hat, laws[1].g_hat, laws[2].g_hat, laws[3].g_hat];
+                self.delay_bound
+                    .update(dt, t_u, &poles, (u_cmd, &g_hat), (&arm.tau, &arm.b_hat));
+            }
             // a due group's laws step over the time its estimates are held (multirate.rs)
             let due = self.schedule.due_units();
             let law_dt = self.schedule.law_dt(dt);
@@ -532,7 +555,7 @@ impl Controller {
                     continue;
                 }
                 // dead zone and gain-law filter of the loop design (crate::control::design, rules 5, 7)
-                let bl = self.design.dead_zone[i];
+                let bl = self.design.dead_zone[i].max(self.delay_bound.bound(i));
                 self.fuzzy.adapt_channel_filtered(
                     i,
                     &g,
@@ -552,7 +575,10 @@ impl Controller {
                 }
                 let sd = [0, 1].map(|i| {
                     if open[i] {
-                        boundary_distance(s_law[6 + i], self.design.dead_zone[6 + i])
+                        boundary_distance(
+                            s_law[6 + i],
+                            self.design.dead_zone[6 + i].max(self.delay_bound.bound(6 + i)),
+                        )
                     } else {
                         0.0
                     }
