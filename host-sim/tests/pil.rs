@@ -9,10 +9,29 @@
 //! same frames, so the same assertions.
 
 use mmuav_core::controller::Variant;
+use mmuav_sim::pil::PilStats;
 use mmuav_sim::pil::{Corruption, PilComputer, PilLink, PilOptions};
 use mmuav_sim::scenario::Scenario;
-use mmuav_sim::sim::Simulation;
+use mmuav_sim::sim::{Event, Simulation, StepRecord};
 use std::time::Duration;
+
+/// Two `#[ignore]`d tests of one body, `$uart` on `PilLink::Uart` and `$semihost` on
+/// `PilLink::Semihost`.
+macro_rules! on_both_links {
+    ($uart:ident, $semihost:ident, $body:ident) => {
+        #[test]
+        #[ignore = "needs qemu-system-arm and the PIL firmware (cd benches/mcu && cargo build --release --bins); scripts/test-all.sh runs it"]
+        fn $uart() {
+            $body(PilLink::Uart);
+        }
+
+        #[test]
+        #[ignore = "needs qemu-system-arm and the PIL firmware (cd benches/mcu && cargo build --release --bins); scripts/test-all.sh runs it"]
+        fn $semihost() {
+            $body(PilLink::Semihost);
+        }
+    };
+}
 
 fn scenario2(seconds: f64) -> Scenario {
     let mut sc = Scenario::load(concat!(
@@ -32,23 +51,37 @@ fn on(link: PilLink) -> PilOptions {
     }
 }
 
-/// Steps a host run and a PIL run of `variant` side by side and asserts that every step's
-/// record (state, reference, the whole command with its diagnostics and status, what the
-/// actuators produced) is identical.
-fn pil_equals_host(variant: Variant, link: PilLink) {
-    let sc = scenario2(2.0);
-    let mut host = Simulation::new(&sc, variant).unwrap();
-    let mut pil = Simulation::new(&sc, variant).unwrap();
-    let fc = PilComputer::start(pil.controller(), &on(link)).unwrap_or_else(|e| panic!("{e}"));
+/// Flies `sc` with `variant` on the host and in PIL (the firmware started for the PIL run's
+/// controller, and its estimator with `[sensors] model = "real"`) side by side over `link`:
+/// at every step the PIL run has not diverged and its record (state, reference, the whole
+/// command with its diagnostics and status, what the actuators produced, the estimate) is the
+/// host's; `each` sees the host run and each record. Then the events are compared; returns the
+/// link's figures and the PIL run's events.
+fn lockstep(
+    sc: &Scenario,
+    variant: Variant,
+    link: PilLink,
+    mut each: impl FnMut(&Simulation, &StepRecord),
+) -> (PilStats, Vec<Event>) {
+    let mut host = Simulation::new(sc, variant).unwrap();
+    let mut pil = Simulation::new(sc, variant).unwrap();
+    let fc = PilComputer::start_for(&pil, &on(link)).unwrap_or_else(|e| panic!("{e}"));
     pil.set_flight_computer(Box::new(fc.clone()));
     while !host.finished() {
         let h = *host.step();
         let p = *pil.step();
         assert_eq!(pil.diverged(), None, "{}", variant.name());
+        each(&host, &h);
         assert_eq!(h, p, "{} step {}", variant.name(), h.step);
     }
     assert_eq!(host.events(), pil.events());
-    let stats = fc.finish().unwrap();
+    (fc.finish().unwrap(), pil.events().to_vec())
+}
+
+/// Steps a host run and a PIL run of `variant` over the first 2 s of Scenario 2 side by side:
+/// every step's record identical ([`lockstep`]), every step computed once, no link error.
+fn pil_equals_host(variant: Variant, link: PilLink) {
+    let (stats, _) = lockstep(&scenario2(2.0), variant, link, |_, _| {});
     assert_eq!(stats.instructions.len(), 2000);
     assert_eq!(stats.firmware_steps, 2000);
     assert_eq!((stats.frame_errors, stats.resends), (0, 0));
@@ -83,32 +116,24 @@ fn pil_firmware_links_no_panic_path() {
     assert!(said.contains("PASS"), "{said}");
 }
 
-#[test]
-#[ignore = "needs qemu-system-arm and the PIL firmware (cd benches/mcu && cargo build --release --bins); scripts/test-all.sh runs it"]
-fn pil_run_of_scenario2_first_2s_equals_the_host_run_pt2fasmc_and_csmc() {
-    let t = std::thread::spawn(|| pil_equals_host(Variant::Csmc, PilLink::Uart));
-    pil_equals_host(Variant::Pt2fasmc, PilLink::Uart);
+/// PT2FASMC and CSMC, each in its own QEMU at the same time.
+fn pt2fasmc_and_csmc(link: PilLink) {
+    let t = std::thread::spawn(move || pil_equals_host(Variant::Csmc, link));
+    pil_equals_host(Variant::Pt2fasmc, link);
     t.join().unwrap();
 }
 
-#[test]
-#[ignore = "needs qemu-system-arm and the PIL firmware (cd benches/mcu && cargo build --release --bins); scripts/test-all.sh runs it"]
-fn pil_run_over_semihosting_of_scenario2_first_2s_equals_the_host_run_pt2fasmc_and_csmc() {
-    pil_equals_host(Variant::Csmc, PilLink::Semihost);
-    pil_equals_host(Variant::Pt2fasmc, PilLink::Semihost);
-}
+on_both_links!(
+    pil_run_of_scenario2_first_2s_equals_the_host_run_pt2fasmc_and_csmc,
+    pil_run_over_semihosting_of_scenario2_first_2s_equals_the_host_run_pt2fasmc_and_csmc,
+    pt2fasmc_and_csmc
+);
 
-#[test]
-#[ignore = "needs qemu-system-arm and the PIL firmware (cd benches/mcu && cargo build --release --bins); scripts/test-all.sh runs it"]
-fn corrupted_frames_are_counted_and_held_and_the_vehicle_keeps_flying() {
-    corrupted_frames(PilLink::Uart);
-}
-
-#[test]
-#[ignore = "needs qemu-system-arm and the PIL firmware (cd benches/mcu && cargo build --release --bins); scripts/test-all.sh runs it"]
-fn corrupted_frames_over_semihosting_are_counted_and_held_and_the_vehicle_keeps_flying() {
-    corrupted_frames(PilLink::Semihost);
-}
+on_both_links!(
+    corrupted_frames_are_counted_and_held_and_the_vehicle_keeps_flying,
+    corrupted_frames_over_semihosting_are_counted_and_held_and_the_vehicle_keeps_flying,
+    corrupted_frames
+);
 
 fn corrupted_frames(link: PilLink) {
     let sc = scenario2(1.0);
@@ -155,17 +180,11 @@ fn corrupted_frames(link: PilLink) {
     assert!(max_dev < 0.05, "{max_dev} m from the host run");
 }
 
-#[test]
-#[ignore = "needs qemu-system-arm and the PIL firmware (cd benches/mcu && cargo build --release --bins); scripts/test-all.sh runs it"]
-fn rotor_out_found_by_the_firmware_monitor_equals_the_host_run() {
-    rotor_out(PilLink::Uart);
-}
-
-#[test]
-#[ignore = "needs qemu-system-arm and the PIL firmware (cd benches/mcu && cargo build --release --bins); scripts/test-all.sh runs it"]
-fn rotor_out_over_semihosting_found_by_the_firmware_monitor_equals_the_host_run() {
-    rotor_out(PilLink::Semihost);
-}
+on_both_links!(
+    rotor_out_found_by_the_firmware_monitor_equals_the_host_run,
+    rotor_out_over_semihosting_found_by_the_firmware_monitor_equals_the_host_run,
+    rotor_out
+);
 
 fn rotor_out(link: PilLink) {
     // rotor-out.toml with the fault at 1 s instead of 5 s, 1.5 s in all.
@@ -176,37 +195,18 @@ fn rotor_out(link: PilLink) {
     .unwrap();
     sc.duration_s = 1.5;
     sc.rotor_faults[0].start_s = 1.0;
-    let v = Variant::Pt2fasmc;
-    let mut host = Simulation::new(&sc, v).unwrap();
-    let mut pil = Simulation::new(&sc, v).unwrap();
-    let fc = PilComputer::start(pil.controller(), &on(link)).unwrap_or_else(|e| panic!("{e}"));
-    pil.set_flight_computer(Box::new(fc.clone()));
-    while !host.finished() {
-        let h = *host.step();
-        let p = *pil.step();
-        assert_eq!(pil.diverged(), None);
-        assert_eq!(h, p, "step {}", h.step);
-    }
-    assert_eq!(host.events(), pil.events());
+    let (_, events) = lockstep(&sc, Variant::Pt2fasmc, link, |_, _| {});
     assert!(
-        pil.events().iter().any(|e| e.kind == "rotor_detected"),
-        "{:?}",
-        pil.events()
+        events.iter().any(|e| e.kind == "rotor_detected"),
+        "{events:?}"
     );
-    fc.finish().unwrap();
 }
 
-#[test]
-#[ignore = "needs qemu-system-arm and the PIL firmware (cd benches/mcu && cargo build --release --bins); scripts/test-all.sh runs it"]
-fn pil_with_real_sensors_runs_the_estimator_on_the_firmware_and_equals_the_host_run() {
-    real_sensors(PilLink::Uart);
-}
-
-#[test]
-#[ignore = "needs qemu-system-arm and the PIL firmware (cd benches/mcu && cargo build --release --bins); scripts/test-all.sh runs it"]
-fn pil_over_semihosting_with_real_sensors_runs_the_estimator_and_equals_the_host_run() {
-    real_sensors(PilLink::Semihost);
-}
+on_both_links!(
+    pil_with_real_sensors_runs_the_estimator_on_the_firmware_and_equals_the_host_run,
+    pil_over_semihosting_with_real_sensors_runs_the_estimator_and_equals_the_host_run,
+    real_sensors
+);
 
 fn real_sensors(link: PilLink) {
     // scenario2-mocap.toml (IMU, motion capture, encoders, the core estimator) on ideal
@@ -219,25 +219,14 @@ fn real_sensors(link: PilLink) {
     .unwrap();
     sc.duration_s = 2.0;
     sc.actuators = mmuav_sim::actuators::ActuatorSpec::ideal();
-    let v = Variant::CsmcDob;
-    let mut host = Simulation::new(&sc, v).unwrap();
-    let mut pil = Simulation::new(&sc, v).unwrap();
-    let fc = PilComputer::start_for(&pil, &on(link)).unwrap_or_else(|e| panic!("{e}"));
-    pil.set_flight_computer(Box::new(fc.clone()));
     let mut fixes = 0;
-    while !host.finished() {
-        let h = *host.step();
-        let p = *pil.step();
+    // The whole record: truth, the estimate and its status, the command, the actuators.
+    let (stats, _) = lockstep(&sc, Variant::CsmcDob, link, |host, h| {
         assert_eq!(host.diverged(), None, "csmc-dob no longer flies this file");
-        assert_eq!(pil.diverged(), None);
         assert!(h.estimate.is_some());
-        // The whole record: truth, the estimate and its status, the command, the actuators.
-        assert_eq!(h, p, "step {}", h.step);
         fixes += u32::from(h.estimator_status == 0);
-    }
-    assert_eq!(host.events(), pil.events());
+    });
     assert!(fixes > 0, "the estimate never converged");
-    let stats = fc.finish().unwrap();
     assert!(stats.estimator);
     assert_eq!(stats.estimator_instructions.len(), 2000);
     assert_eq!(stats.instructions.len(), 2000);
@@ -248,20 +237,14 @@ fn real_sensors(link: PilLink) {
     assert!(stats.estimator_steps.windows(2).all(|w| w[0] < w[1]));
 }
 
-#[test]
-#[ignore = "needs qemu-system-arm and the PIL firmware (cd benches/mcu && cargo build --release --bins); scripts/test-all.sh runs it"]
-fn missing_frames_trip_the_firmware_timeout_which_holds_the_last_command() {
-    missing_frames(PilLink::Uart);
-}
-
-#[test]
-#[ignore = "needs qemu-system-arm and the PIL firmware (cd benches/mcu && cargo build --release --bins); scripts/test-all.sh runs it"]
-fn missing_frames_over_semihosting_trip_the_firmware_timeout_which_holds_the_last_command() {
-    // The doorbell on UART0 is what the firmware waits for with its timeout.
-    missing_frames(PilLink::Semihost);
-}
+on_both_links!(
+    missing_frames_trip_the_firmware_timeout_which_holds_the_last_command,
+    missing_frames_over_semihosting_trip_the_firmware_timeout_which_holds_the_last_command,
+    missing_frames
+);
 
 fn missing_frames(link: PilLink) {
+    // (Over semihosting, the doorbell on UART0 is what the firmware waits for with its timeout.)
     // Three step frames are never sent. The firmware's timeout (250 ms of emulated time, which
     // runs at wall-clock speed while it waits) answers each with its last good command, flagged
     // and counted, long before the host's 2 s resend: no resend, the vehicle keeps flying. 250 ms

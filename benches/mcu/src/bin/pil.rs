@@ -753,13 +753,8 @@ fn run(timer: &Timer, cal: &measure::Calibration, painted: usize) -> ! {
                     hold(&mut link, ctrl.as_ref(), last);
                     continue;
                 };
-                if let Some((k, cmd, rep)) = last.as_ref() {
-                    if *k == s.step {
-                        link.duplicates += 1;
-                        let (k, cmd, rep) = (*k, *cmd, *rep);
-                        link.send_step(k, &cmd, &rep);
-                        continue;
-                    }
+                if answer_repeat(&mut link, last, s.step) {
+                    continue;
                 }
                 let (cmd, rep) = step(timer, c, &s, link.frame_errors);
                 steps += 1;
@@ -773,13 +768,8 @@ fn run(timer: &Timer, cal: &measure::Calibration, painted: usize) -> ! {
                     hold(&mut link, ctrl.as_ref(), last);
                     continue;
                 };
-                if let Some((k, cmd, rep)) = last.as_ref() {
-                    if *k == s.step {
-                        link.duplicates += 1;
-                        let (k, cmd, rep) = (*k, *cmd, *rep);
-                        link.send_step(k, &cmd, &rep);
-                        continue;
-                    }
+                if answer_repeat(&mut link, last, s.step) {
+                    continue;
                 }
                 // The IMU sample of this step, if its HIL_SENSOR came (else the estimator
                 // propagates on its last good sample and says IMU_MISSING).
@@ -900,6 +890,23 @@ fn step_sens(
         estimate: Some((e, ne)),
     };
     (cmd, rep)
+}
+
+/// A step frame the firmware already answered (the host resent it after a lost reply): sends
+/// the stored reply again, counted as a duplicate, and says so (the step is not computed twice).
+fn answer_repeat(
+    link: &mut Link,
+    last: &Option<(u64, Command, wire::StepReport)>,
+    step: u64,
+) -> bool {
+    match last {
+        Some((k, cmd, rep)) if *k == step => {
+            link.duplicates += 1;
+            link.send_step(*k, cmd, rep);
+            true
+        }
+        _ => false,
+    }
 }
 
 /// Answers a step that could not be computed with the last good command (or, before the
