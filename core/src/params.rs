@@ -554,7 +554,7 @@ param_table! {
     "VB_DELAY", 0.0, 1.0, "stated transport delay, s (ours)", |c| c.bounds.delay_s;
     "VB_LAG_RATE", 0.0, 1.0, "stated body-rate filter group delay, s (ours)", |c| c.bounds.rate_lag_s;
     "VB_LAG_QD", 0.0, 1.0, "stated joint-rate filter group delay, s (ours)", |c| c.bounds.joint_rate_lag_s;
-    "VB_DELAY_U", 0.0, 1.0, "delay budget: unstated extra delay every loop tolerates, s (ours)", |c| c.bounds.delay_uncertainty_s;
+    "VB_DELAY_U", 0.0, 0.03, "delay budget: unstated extra delay every loop tolerates, s (ours)", |c| c.bounds.delay_uncertainty_s;
     "FDI_ON", 0.0, 1.0, "rotor monitor decides and reconfigures: 1 on, 0 off (ours)", |c| c.fdi.enable;
     "FDI_KAPPA", 1.0, 1e3, "rotor monitor residual observer gain, 1/s (ours)", |c| c.fdi.kappa;
     "FDI_COS_MIN", 0.5, 1.0, "rotor monitor least cosine to a rotor column (ours)", |c| c.fdi.cos_min;

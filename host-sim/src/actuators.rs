@@ -42,6 +42,9 @@ pub const DEFAULT_ROTOR_TAU_DOWN_S: f64 = 0.025;
 pub const DEFAULT_ARM_TAU_S: f64 = 0.005;
 /// Longest transport delay a scenario may ask for, s (bounds the ring buffer).
 pub const MAX_DELAY_S: f64 = 1.0;
+/// Largest delay budget a scenario may state, s: the controller's `VB_DELAY_U` range (its
+/// rule-11 bound keeps 64 periods of commands, `mmuav_core::control::lag_surface::DELAY_HISTORY`).
+pub const MAX_DELAY_BUDGET_S: f64 = 0.03;
 /// Longest time constant a scenario may ask for, s.
 pub const MAX_TAU_S: f64 = 10.0;
 
@@ -109,7 +112,11 @@ impl ActuatorSpec {
             ("rotor_tau_down_s", self.rotor_tau_down_s, MAX_TAU_S),
             ("arm_tau_s", self.arm_tau_s, MAX_TAU_S),
             ("delay_s", self.delay_s, MAX_DELAY_S),
-            ("delay_uncertainty_s", self.delay_uncertainty_s, MAX_DELAY_S),
+            (
+                "delay_uncertainty_s",
+                self.delay_uncertainty_s,
+                MAX_DELAY_BUDGET_S,
+            ),
         ];
         for (key, v, max) in keys {
             let Some(v) = v else { continue };
@@ -461,6 +468,13 @@ mod tests {
             (
                 ActuatorSpec {
                     delay_uncertainty_s: Some(-0.01),
+                    ..Default::default()
+                },
+                "actuators.delay_uncertainty_s",
+            ),
+            (
+                ActuatorSpec {
+                    delay_uncertainty_s: Some(0.05),
                     ..Default::default()
                 },
                 "actuators.delay_uncertainty_s",

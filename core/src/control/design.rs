@@ -121,15 +121,16 @@
 //!     while `sup |Delta T_i|` is 0.91 and the linear loop's delay margin only 2.2 ms
 //!     (docs/results.md, "Delay budget"). `U5, U6` have no actuator of their own: unchanged.
 //!     (c) the adaptive laws of the fuzzy variants on `U1..U4` and the joints: an unstated
-//!     delay `T_u` puts the error `l_u = g_hat (U(t) - U(t - T_u))` into `s_hat` (rule 9 does
-//!     not know it), `|l_u| <= g_hat T_u sup |U_dot|` over the last `T_u`, and through the
+//!     delay `d <= T_u` puts the error `l_u = g_hat (U(t) - U(t - d))` into `s_hat` (rule 9
+//!     does not know it), `|l_u| <= m = max_{d <= T_u} |g_hat (U(t) - U(t - d))|` over the
+//!     commands of the last `T_u` (for a smooth command `g_hat T_u |U_dot|`), and through the
 //!     in-layer surface dynamics `s_dot = -(k/phi') s + l_u` its part of `s_hat` is at most
-//!     `y` with `y_dot = -(k/phi') y + g_hat T_u |U_dot|` (the arm: `|(B_hat tau_dot)_i| T_u`).
-//!     The laws' dead zone is `max(s0, y)` (Ioannou and Sun, *Robust Adaptive Control*, 8.5:
-//!     a dead zone for unmodelled dynamics with a bound that moves with a measured signal), so
-//!     they do not learn the unstated delay as a loss of gain; a steady fault (`U_dot` small)
-//!     still enters (rule 5's `s0` again). No new gain: `k`, `phi'`, `g_hat`, `B_hat` are the
-//!     laws' own.
+//!     `y` with `y_dot = -(k/phi') y + m` (the arm: `|(B_hat (tau(t) - tau(t - d)))_i|`;
+//!     [`crate::control::lag_surface::DelayBound`]). The laws' dead zone is `max(s0, y)`
+//!     (Ioannou and Sun, *Robust Adaptive Control*, 8.5: a dead zone for unmodelled dynamics
+//!     with a bound that moves with a measured signal), so they do not learn the unstated
+//!     delay as a loss of gain; a steady fault (`U` steady) still enters (rule 5's `s0`
+//!     again). No new gain: `k`, `phi'`, `g_hat`, `B_hat` are the laws' own.
 //!     `T_u = 0`: none of this runs (bit for bit).
 //!
 //! Every quantity is computed in `f32` from the stated bounds; nothing here was fitted to a

@@ -123,28 +123,45 @@ impl LagSurface {
     }
 }
 
+/// How many past commands [`DelayBound`] keeps: the longest budget it covers, in control
+/// periods (64: 64 ms at 1 kHz; `VB_DELAY_U` is at most 30 ms, covered up to 2.1 kHz).
+pub const DELAY_HISTORY: usize = 64;
+
 /// Rule 11c of [`crate::control::design`]: the bound `y` on the part of `s_hat` that an
 /// unstated extra delay up to the budget `T_u` puts in, per surface (six channels, then the
-/// joints 6, 7). The delay turns the applied input `U(t)` into `U(t - T_u)`, an error
-/// `l_u = g_hat (U(t) - U(t - T_u))` that (L2) does not know, `|l_u| <= g_hat T_u sup |U_dot|`;
-/// through the in-layer surface dynamics `s_dot = -(k/phi) s + l_u` its part of `s_hat` is at
-/// most `y`, `y_dot = -(k/phi) y + g_hat T_u |U_dot|` (the arm: `|(B_hat tau_dot)_i| T_u`).
-/// Forward Euler at the control period as (L2): `y += -dt (k/phi) y + T_u |g_hat dU|`.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+/// joints 6, 7). A delay `d <= T_u` turns the applied input `U(t)` into `U(t - d)`, an error
+/// `l_u = g_hat (U(t) - U(t - d))` that (L2) does not know; whatever `d` is,
+/// `|l_u| <= m(t) = max_{d <= T_u} |g_hat (U(t) - U(t - d))|`, computed over the commands of
+/// the last `T_u` (whole periods; the arm: `|(B_hat (tau(t) - tau(t - d)))_i|`). Through the
+/// in-layer surface dynamics `s_dot = -(k/phi) s + l_u` its part of `s_hat` is at most `y`,
+/// `y_dot = -(k/phi) y + m`. Forward Euler at the control period as (L2). For a smooth
+/// command `m = g_hat T_u |U_dot|`; for a noisy one `m` is the noise's range over the window,
+/// not the sum of its increments. A budget longer than [`DELAY_HISTORY`] periods is covered
+/// only over that many.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DelayBound {
     y: [f32; 8],
-    /// The commands of the last step: `U1..U4` at 0..3, `tau1, tau2` at 6, 7.
-    last: [f32; 8],
-    started: bool,
+    /// The commands of the last periods, newest at `head`: `U1..U4`, `tau1, tau2`.
+    hist: [[f32; 6]; DELAY_HISTORY],
+    head: usize,
+    /// How many entries of `hist` hold a command.
+    filled: usize,
+}
+
+impl Default for DelayBound {
+    fn default() -> Self {
+        Self::new()
+    }
 }
 
 impl DelayBound {
-    /// `y = 0` everywhere.
+    /// `y = 0` everywhere, no command remembered.
     pub const fn new() -> Self {
         DelayBound {
             y: [0.0; 8],
-            last: [0.0; 8],
-            started: false,
+            hist: [[0.0; 6]; DELAY_HISTORY],
+            head: 0,
+            filled: 0,
         }
     }
 
@@ -155,7 +172,7 @@ impl DelayBound {
 
     /// One step over `dt` with budget `t_u`: `poles` the in-layer poles `k/phi` of the eight
     /// surfaces, `u` the commanded `U1..U4` with their `g_hat`, `tau` the commanded arm
-    /// torques with `B_hat`. The first step only remembers the commands (no increment yet).
+    /// torques with `B_hat`. The first step only remembers the commands (no past yet).
     /// `U5, U6` (indices 4, 5) have no actuator of their own: their bound stays 0. A
     /// non-finite result restarts that bound at 0.
     pub fn update(
@@ -166,27 +183,33 @@ impl DelayBound {
         (u, g_hat): (&[f32; 4], &[f32; 4]),
         (tau, b_hat): (&[f32; 2], &[[f32; 2]; 2]),
     ) {
-        let now = [u[0], u[1], u[2], u[3], 0.0, 0.0, tau[0], tau[1]];
-        if !self.started {
-            self.last = now;
-            self.started = true;
-            return;
+        let now = [u[0], u[1], u[2], u[3], tau[0], tau[1]];
+        let periods = if dt > 0.0 && (t_u / dt).is_finite() {
+            libm::roundf(t_u / dt).max(0.0) as usize
+        } else {
+            0
+        };
+        let window = periods.min(self.filled).min(DELAY_HISTORY);
+        let mut m = [0.0f32; 8];
+        for d in 0..window {
+            // the command d + 1 periods back
+            let past = self.hist[(self.head + DELAY_HISTORY - d) % DELAY_HISTORY];
+            for i in 0..4 {
+                m[i] = m[i].max(libm::fabsf(g_hat[i] * (now[i] - past[i])));
+            }
+            let (d1, d2) = (now[4] - past[4], now[5] - past[5]);
+            m[6] = m[6].max(libm::fabsf(b_hat[0][0] * d1 + b_hat[0][1] * d2));
+            m[7] = m[7].max(libm::fabsf(b_hat[1][0] * d1 + b_hat[1][1] * d2));
         }
-        let d = |i: usize| now[i & 7] - self.last[i & 7];
-        let mut inc = [0.0f32; 8];
-        for i in 0..4 {
-            inc[i] = libm::fabsf(g_hat[i] * d(i));
-        }
-        let (d6, d7) = (d(6), d(7));
-        inc[6] = libm::fabsf(b_hat[0][0] * d6 + b_hat[0][1] * d7);
-        inc[7] = libm::fabsf(b_hat[1][0] * d6 + b_hat[1][1] * d7);
         for i in [0usize, 1, 2, 3, 6, 7] {
             let i = i & 7;
             let decay = (1.0 - dt * poles[i]).clamp(0.0, 1.0);
-            let next = self.y[i] * decay + t_u * inc[i];
+            let next = self.y[i] * decay + dt * m[i];
             self.y[i] = if next.is_finite() { next } else { 0.0 };
         }
-        self.last = now;
+        self.head = (self.head + 1) % DELAY_HISTORY;
+        self.hist[self.head] = now;
+        self.filled = (self.filled + 1).min(DELAY_HISTORY);
     }
 
     /// Back to `y = 0`, no remembered command.
@@ -269,8 +292,10 @@ mod tests {
 
     /// Rule 11c: under a command ramp `U = r t` the bound settles at
     /// `g_hat T_u r / (k/phi)`, the in-layer surface's response to the delay error
-    /// `g_hat T_u r` of that ramp; the channel that did not move and `U5, U6` stay at 0; a
-    /// constant command (a steady fault) lets it decay.
+    /// `g_hat T_u r` of that ramp; under white noise of std `sigma` on `U` it stays near the
+    /// noise's range over the window (a few `g_hat sigma / (k/phi)`), far below the
+    /// `g_hat T_u |U_dot|` of the per-step increments (`T_u/dt` times more); the channel that
+    /// did not move and `U5, U6` stay at 0; a constant command (a steady fault) lets it decay.
     #[test]
     fn delay_bound_is_the_surface_response_to_the_delay_error() {
         let mut b = DelayBound::new();
@@ -297,6 +322,33 @@ mod tests {
         }
         assert!(b.bound(0) < 1e-3 * want, "{}", b.bound(0));
         assert_eq!(b.bound(9), 0.0);
+        // noise: a fixed pseudo-random sequence, uniform on [-sigma sqrt 3, sigma sqrt 3]
+        let sigma = 0.01f32;
+        let (mut x, mut incr) = (12345u32, 0.0f32);
+        let mut prev = 0.0f32;
+        for n in 0..4000 {
+            x = x.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            let v = ((x >> 8) as f32 / (1u32 << 24) as f32 * 2.0 - 1.0) * sigma * 1.732;
+            if n > 0 {
+                incr = incr.max(libm::fabsf(v - prev));
+            }
+            prev = v;
+            b.update(
+                dt,
+                t_u,
+                &poles,
+                (&[0.0, v, 0.0, 0.0], &[g; 4]),
+                (&[0.0; 2], &bh),
+            );
+        }
+        let range = g * 2.0 * sigma * 1.732 / pole;
+        assert!(
+            b.bound(1) <= range * 1.0001,
+            "{} vs range {range}",
+            b.bound(1)
+        );
+        assert!(b.bound(1) > 0.5 * range, "{}", b.bound(1));
+        assert!(g * t_u * incr / dt / pole > 4.0 * range);
     }
 
     #[test]
