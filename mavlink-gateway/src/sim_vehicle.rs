@@ -42,8 +42,19 @@ pub const DEFAULT_SCENARIO: &str = include_str!("../scenarios/sitl.toml");
 /// vehicle").
 pub const DEFAULT_CONTROLLER: Variant = Variant::CsmcDob;
 
-/// Height below which (with a small vertical speed) the vehicle counts as on the ground, m.
+/// Height below which (with a small vertical speed) the vehicle counts as on the ground (a disarm
+/// is allowed), m.
 const GROUND_EPS: f64 = 0.02;
+
+/// Height below which (with a small vertical speed) a landing counts as touched down and
+/// disarms, m. CHOICE: 0.5 mm, on the ground plane but for the last rounding of the approach
+/// (the landing's reference ends at z = 0 at rest; the plant's ground holds the vehicle at
+/// z = 0). A landing disarmed at [`GROUND_EPS`] (2 cm) until the commit after 0c99b29: the
+/// vehicle then dropped onto the ground at 0.6 m/s, and the plant's contact stops it within one
+/// step, an impulse the simulated accelerometer (the acceleration at the sample) does not see;
+/// the estimate kept the velocity and its height walked 0.2 m below the ground before the fixes'
+/// gate let it back (`logged_python_rotor_out_runs_land`, the run at `MMUAV_GW_SPEED=2`).
+const TOUCHDOWN_EPS: f64 = 0.0005;
 
 /// The simulation as a [`Vehicle`].
 #[derive(Debug)]
@@ -249,6 +260,7 @@ impl Vehicle for SimVehicle {
             time: self.sim.time(),
             armed: self.sim.armed(),
             on_ground: s.position[2] <= GROUND_EPS && s.velocity[2].abs() < 0.1,
+            touched_down: s.position[2] <= TOUCHDOWN_EPS && s.velocity[2].abs() < 0.1,
             position,
             velocity,
             attitude,

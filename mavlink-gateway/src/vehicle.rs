@@ -85,8 +85,10 @@ pub struct VehicleState {
     pub time: f64,
     /// Motors enabled.
     pub armed: bool,
-    /// Resting on the ground plane.
+    /// On the ground plane, or within a few centimetres of it and slow (a disarm is allowed).
     pub on_ground: bool,
+    /// Touched down: on the ground plane itself (a landing is complete and disarms).
+    pub touched_down: bool,
     /// Position `[x, y, z]`, m (z up).
     pub position: [f32; 3],
     /// Velocity, m/s (z up).

@@ -65,7 +65,7 @@ impl Gateway {
                 self.text(MavSeverity::MAV_SEVERITY_INFO, "Takeoff complete".into());
                 self.set_mode(Mode::Hold);
             }
-            Mode::Land | Mode::Rtl if st.on_ground && st.armed => {
+            Mode::Land | Mode::Rtl if st.touched_down && st.armed => {
                 self.text(MavSeverity::MAV_SEVERITY_INFO, "Landed".into());
                 if v.set_armed(false).is_ok() {
                     self.last_armed = false;

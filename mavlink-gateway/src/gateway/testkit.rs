@@ -41,7 +41,10 @@ impl Vehicle for Mock {
         self.st.time += 0.01;
         if self.st.armed {
             self.st.position = self.st.target.position;
+            // the ground holds it (a landing's reference ends below it)
+            self.st.position[2] = self.st.position[2].max(0.0);
             self.st.on_ground = self.st.position[2] <= 0.0;
+            self.st.touched_down = self.st.on_ground;
         }
     }
     fn state(&self) -> VehicleState {
@@ -100,6 +103,7 @@ pub(crate) fn mock() -> Mock {
         ..Default::default()
     };
     m.st.on_ground = true;
+    m.st.touched_down = true;
     m.st.f_max = 10.0;
     m
 }

@@ -21,6 +21,13 @@ use crate::vehicle::{Target, Vehicle, VehicleState};
 pub const RTL_ALTITUDE: f32 = 5.0;
 /// Most items processed in one tick (DO items and jumps chain without flying).
 const MAX_ITEMS_PER_TICK: usize = 64;
+/// How far below the ground a landing's reference ends, m. CHOICE: 1 cm. PX4 lands by
+/// descending at its land speed until the land detector finds the ground; a reference that
+/// stopped at z = 0 left a controller with a few millimetres of steady error hovering just above
+/// the ground, never touching down (`Vehicle`'s `touched_down`, 0.5 mm). With the descent's
+/// slow-down (0.7 m/s, 0.5 m/s^2: the cosine profile of `mission::reference`) the reference
+/// crosses the ground at about 0.07 m/s.
+pub const LAND_DEPTH_M: f32 = 0.01;
 
 /// When a leg is complete.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -124,7 +131,7 @@ impl Steps {
                     let arrived = a.leg.is_none_or(|l| l.done(st.time));
                     match reach {
                         Reach::Radius(r) => arrived && dist(st.position, goal) <= r,
-                        Reach::Ground => st.on_ground,
+                        Reach::Ground => st.touched_down,
                     }
                 }
                 Step::Hold { seconds } => st.time >= a.started + seconds,
@@ -148,7 +155,12 @@ impl Steps {
     ) -> Active {
         let mut leg = None;
         match step {
-            Step::Fly { goal, yaw, .. } => {
+            Step::Fly { goal, yaw, reach } => {
+                let mut goal = goal;
+                if matches!(reach, Reach::Ground) {
+                    // a landing descends into the ground's contact, not onto a hover above it
+                    goal[2] = goal[2].min(-LAND_DEPTH_M);
+                }
                 let l = Leg::new(st.target.position, goal, limits, st.time);
                 let t = Target {
                     position: goal,

@@ -326,7 +326,7 @@ fn a_rotor_off_mid_mission_lands() {
 /// item reached, landed within 0.5 m.
 #[test]
 fn csmc_paper_flies_the_mission_on_the_whole_real_vehicle() {
-    let text = DEFAULT_SCENARIO.replace("ideal = true", "ideal = false");
+    let text = sitl_as(MOCAP_SCENARIO, false, false);
     let sc = Scenario::from_toml_str(&text).expect("scenario");
     assert!(!sc.actuators.ideal);
     let items = [
@@ -371,25 +371,56 @@ fn section<'a>(text: &'a str, name: &str) -> &'a str {
     &text[a..]
 }
 
-/// The SITL's scenario with `other`'s `[actuators]` (the real ones) and, when `stated`, its
-/// `[noise]` (the estimator's errors stated to the loop design).
-fn on_the_real_vehicle_of(text: &str, other: &str, stated: bool) -> String {
-    let actuators = section(text, "actuators");
+/// The SITL's scenario as a row of the table of docs/mavlink.md, "The real vehicle", has it:
+/// `other`'s `[actuators]` (the real ones; the paper's instant ones when `ideal`) and, when
+/// `stated`, `other`'s `[noise]` (the estimator's errors stated to the loop design), in place of
+/// the SITL's own sections. The SITL's default is `sitl_as(MOCAP_SCENARIO, false, true)`.
+fn sitl_as(other: &str, ideal: bool, stated: bool) -> String {
+    let own = section(DEFAULT_SCENARIO, "noise");
+    assert!(!own.is_empty(), "no [noise] section");
+    let text = DEFAULT_SCENARIO.replacen(own, "", 1);
+    let actuators = section(&text, "actuators");
     assert!(!actuators.is_empty(), "no [actuators] section");
-    let mut real = section(other, "actuators").to_string();
+    let mut real = if ideal {
+        "[actuators]\nideal = true\n\n".to_string()
+    } else {
+        section(other, "actuators").to_string()
+    };
     if stated {
         real = format!("{}{real}", section(other, "noise"));
     }
     text.replacen(actuators, &real, 1)
 }
 
+/// The SITL's default is the whole real vehicle of `scenarios/scenario2-mocap.toml`: its
+/// actuators and its `[noise]`, section for section (issue 17's "Done when").
+#[test]
+fn the_default_is_scenario2_mocaps_real_vehicle() {
+    let default = Scenario::from_toml_str(DEFAULT_SCENARIO).expect("default");
+    let mocap = Scenario::from_toml_str(MOCAP_SCENARIO).expect("scenario2-mocap");
+    let built = Scenario::from_toml_str(&sitl_as(MOCAP_SCENARIO, false, true)).expect("built");
+    assert_eq!(default, built);
+    assert!(!default.actuators.ideal);
+    assert_eq!(default.actuators, mocap.actuators);
+    assert_eq!(default.noise, mocap.noise);
+    // scenario2-mocap writes out the motion-capture preset's values the SITL's file leaves to it
+    let (d, m) = (&default.sensors, &mocap.sensors);
+    assert_eq!(
+        (d.model, d.seed, &d.imu, &d.encoders),
+        (m.model, m.seed, &m.imu, &m.encoders)
+    );
+    assert_eq!(d.fix.params(), m.fix.params());
+    assert_eq!(d.estimator_config(9.81), m.estimator_config(9.81));
+}
+
 /// The table of docs/mavlink.md, "The real vehicle": the mission of
 /// [`the_closed_loop_flies_a_mission_and_lands`] with sensor seeds 0..10, per fix source,
 /// actuators and controller (flew = no divergence, every item reached, disarmed within 0.5 m of
-/// the landing point, true position). Actuators: the file's (ideal), the real ones of
-/// `scenarios/scenario2-mocap.toml` / `scenario2-gnss.toml` (real), and those with that file's
-/// `[noise]` too, the estimator's errors stated to the loop design (real, [noise] stated).
-/// Asserts the choice of the SITL's default: its controller flies its scenario with every seed.
+/// the landing point, true position). Actuators ([`sitl_as`]): the paper's instant ones (ideal),
+/// the real ones of `scenarios/scenario2-mocap.toml` / `scenario2-gnss.toml` (real), and those
+/// with that file's `[noise]` too, the estimator's errors stated to the loop design (real,
+/// [noise] stated: with motion capture, the SITL's default). Asserts the choice of the SITL's
+/// default: its controller flies its scenario with every seed.
 /// 60 s in the ci profile:
 /// `cargo test -p mmuav-gateway --profile ci measure_real_vehicle_missions -- --ignored --nocapture`
 #[test]
@@ -422,11 +453,7 @@ fn measure_real_vehicle_missions() {
             ] {
                 let (mut flew, mut worst, mut failed) = (0, 0.0f32, vec![]);
                 for seed in 0..10 {
-                    let text = if ideal {
-                        DEFAULT_SCENARIO.to_string()
-                    } else {
-                        on_the_real_vehicle_of(DEFAULT_SCENARIO, real, stated)
-                    };
+                    let text = sitl_as(real, ideal, stated);
                     let text = text.replacen(
                         "model = \"real\"\nseed = 1",
                         &format!(
@@ -453,7 +480,7 @@ fn measure_real_vehicle_missions() {
                     actuators,
                     variant.name()
                 );
-                if src == "mocap" && ideal && variant == crate::sim_vehicle::DEFAULT_CONTROLLER {
+                if src == "mocap" && stated && variant == crate::sim_vehicle::DEFAULT_CONTROLLER {
                     default_flew = flew;
                 }
             }
@@ -532,7 +559,9 @@ fn replay(
 }
 
 /// What a replayed rotor-out run ended in: `Ok(landing distance from the hold point, m)` when it
-/// landed and disarmed without a halt, with rotor 1 detected; else what went wrong.
+/// landed and disarmed without a halt, with rotor 1 detected, and the estimated height stayed
+/// within the Python test's 5 cm of the ground over the second after the disarm; else what went
+/// wrong.
 fn rotor_out_outcome(
     sc: &Scenario,
     arm: f64,
@@ -541,7 +570,7 @@ fn rotor_out_outcome(
     land: f64,
 ) -> Result<f32, String> {
     let cmds = rotor_out_commands(arm, takeoff, fault, land);
-    let (v, seen, at) = replay(sc, &cmds, land + 60.0);
+    let (mut v, seen, at) = replay(sc, &cmds, land + 60.0);
     let st = v.state();
     if let Some(h) = v.halted() {
         return Err(format!("halted at t={:.3}: {h}", st.time));
@@ -555,6 +584,14 @@ fn rotor_out_outcome(
     if st.armed || !st.on_ground {
         return Err(format!("not landed by t={:.3}: {:?}", st.time, st.truth));
     }
+    let mut drift = 0.0f32;
+    for _ in 0..1000 {
+        v.step();
+        drift = drift.max(v.state().position[2].abs());
+    }
+    if drift >= 0.05 {
+        return Err(format!("estimated height {drift} m after the disarm"));
+    }
     let hold = at[2];
     let p = st.truth.position;
     Ok((p[0] - hold[0]).hypot(p[1] - hold[1]))
@@ -562,22 +599,25 @@ fn rotor_out_outcome(
 
 /// `tests/python/test_rotor_out.py` (arm, take-off to 5 m, motor 1 off at the hover, 20 s of
 /// hold, LAND) as four paced Python runs on the whole real vehicle (sitl.toml with
-/// scenario2-mocap's `[actuators]` and `[noise]`) sent it at a09628a, replayed step by step at
+/// scenario2-mocap's `[actuators]` and `[noise]`, today's default) sent it at a09628a, replayed step by step at
 /// the simulation times the gateway logged (`RUST_LOG=mmuav_gateway=debug`). The replay
 /// reproduced each of them (the same detection times; runs 1 and 4 halted at t = 29.334 and
 /// 29.332 s, tilt 1.4 rad, 0.42 s into the landing, as the paced runs did): the link and the
 /// pacing play no part. The landing's step target through the hold filter started the descent
 /// at -5 m/s^2, cutting the five rotors' thrust by half at once; it now descends at the
-/// reference limits, and every run lands within the Python test's 1 m of the hold point.
+/// reference limits, and every run lands within the Python test's 1 m of the hold point. The
+/// fifth run (`MMUAV_GW_SPEED=2`, on the real default) disarmed 2 cm above the ground, dropped,
+/// and the estimate's height walked 0.2 m below the ground within the second after it: see
+/// `sim_vehicle::TOUCHDOWN_EPS`.
 #[test]
 fn logged_python_rotor_out_runs_land() {
-    let text = on_the_real_vehicle_of(DEFAULT_SCENARIO, MOCAP_SCENARIO, true);
-    let sc = Scenario::from_toml_str(&text).expect("scenario");
+    let sc = Scenario::from_toml_str(DEFAULT_SCENARIO).expect("scenario");
     for (arm, to, fault, land) in [
         (0.0, 0.006, 8.802, 28.909),
         (0.003, 0.023, 8.9, 29.007),
         (0.0, 0.025, 8.9, 29.003),
         (0.0, 0.024, 8.8, 28.915),
+        (0.0, 0.014, 8.721, 28.767),
     ] {
         let d = rotor_out_outcome(&sc, arm, to, fault, land)
             .unwrap_or_else(|e| panic!("run ({arm}, {to}, {fault}, {land}): {e}"));
@@ -595,8 +635,7 @@ fn logged_python_rotor_out_runs_land() {
 #[test]
 #[ignore = "a measurement (60 runs): docs/mavlink.md, The real vehicle"]
 fn measure_rotor_off_at_hover() {
-    let text = on_the_real_vehicle_of(DEFAULT_SCENARIO, MOCAP_SCENARIO, true);
-    let sc = Scenario::from_toml_str(&text).expect("scenario");
+    let sc = Scenario::from_toml_str(DEFAULT_SCENARIO).expect("scenario");
     let (mut ok, mut worst, runs) = (0, 0.0f32, 60);
     for k in 0..runs {
         let fault = 8.7 + 0.004 * k as f64;
