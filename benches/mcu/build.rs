@@ -88,7 +88,7 @@ fn estimates(t: &Trajectory, path: &std::path::Path) {
             words.extend_from_slice(&word_bytes::<{ el::EST_WORDS }, { el::EST_WORDS * 4 }>(w));
         }
     });
-    let mut est = el::estimator(t).expect("the default estimator configuration is valid");
+    let mut est = el::estimator_stressed(t).expect("the default estimator configuration is valid");
     let hash_stressed = el::replay_stressed(t, &mut est);
     let n = (words.len() / (el::EST_WORDS * 4)) as u32;
     let mut table = el::table_header(n, hash, hash_stressed).to_vec();

@@ -18,7 +18,9 @@
 //! ([`stress`]): fix ages so that [`BURST`] fixes describe one instant and fall due together at
 //! the fusion horizon (five Kalman updates and a heading fusion in one step, the most work the
 //! default `fusion_delay_s` allows at 1 kHz), fixes outside the innovation gate, headings
-//! outside their gate, encoder jumps (gated), out-of-range and non-finite IMU samples.
+//! outside their gate, encoder jumps (gated), out-of-range and non-finite IMU samples; the whole
+//! stream turned about the vertical by [`WORST_YAW_OFFSET`] so that every heading the estimator
+//! reads takes libm's dearer `atanf` branch.
 //!
 //! Host equality: every estimate of both runs (16 measurement words and the status) goes into an
 //! FNV-1a hash of its bits; every [`SUB`]-th realistic estimate is also stored word by word
@@ -30,6 +32,30 @@ use mmuav_core::signals::Measurement;
 use mmuav_core::trig::sin_cos;
 
 use crate::trajectory::{measurement_words, Trajectory, MEASUREMENT_WORDS};
+
+/// Heading offset of the stressed stream, rad: the stored run turned about the vertical by it
+/// (positions and velocities rotated, headings shifted; the body-frame IMU and the joints are
+/// the same), the estimator started on the turned first state. `atanf` (libm, behind the
+/// estimator's two `atan2f` of the yaw per step: `yaw_of` and the output's `euler_of`) returns
+/// `x` itself for `|x| < 2^-12`, a polynomial for `|x| < 7/16`, and a division and a table term
+/// beyond: about 12 more instructions a call on the firmware. The stored run's heading stays
+/// below `atan(7/16)` = 0.412 rad over the stressed steps; in the PIL closed loop of
+/// scenario2-mocap it passes 0.412 rad at t = 2 s, and its fix steps cost 4 216 instructions
+/// from there (m4-profile window on one step: `atanf` 172 over 4 calls) against 4 168 at
+/// t = 1.025 s (124). CHOICE: 0.5 rad puts `|tan psi|` in the dearer branch (7/16..39/16) for
+/// headings 0..0.68 rad.
+pub const WORST_YAW_OFFSET: f32 = 0.5;
+
+/// `m` turned about the vertical by [`WORST_YAW_OFFSET`].
+fn turned(m: &Measurement) -> Measurement {
+    let (s, c) = sin_cos(WORST_YAW_OFFSET);
+    let rot = |v: [f32; 3]| [c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]];
+    let mut t = *m;
+    t.position = rot(m.position);
+    t.velocity = rot(m.velocity);
+    t.attitude[2] = m.attitude[2] + WORST_YAW_OFFSET;
+    t
+}
 
 /// Estimator steps per stored step (stored dt 0.01 s, control at 1 kHz).
 pub const SUB: usize = 10;
@@ -53,6 +79,14 @@ pub const TABLE_HEADER: usize = 8 + 4 + 4 + 4 + 4;
 pub fn estimator(traj: &Trajectory) -> Option<Estimator> {
     let mut e = Estimator::new(&EstimatorConfig::default()).ok()?;
     e.initialise(&traj.step(0)?.measurement);
+    Some(e)
+}
+
+/// The estimator of the stressed item: [`estimator`] started on the first stored state turned by
+/// [`WORST_YAW_OFFSET`].
+pub fn estimator_stressed(traj: &Trajectory) -> Option<Estimator> {
+    let mut e = Estimator::new(&EstimatorConfig::default()).ok()?;
+    e.initialise(&turned(&traj.step(0)?.measurement));
     Some(e)
 }
 
@@ -191,7 +225,7 @@ pub fn stress(traj: &Trajectory, rng: &mut Rng, n: usize) -> Option<(f32, Sensor
     let m = n % BURST;
     let age = m as f32 * dt;
     let s = (j + 1) as f32 / SUB as f32 - age / a.dt.max(1e-6);
-    let then = truth(&a.measurement, &b.measurement, s);
+    let then = turned(&truth(&a.measurement, &b.measurement, s));
     let mut fix = PositionFix {
         position: then.position,
         yaw: Some(then.attitude[2]),
@@ -278,7 +312,8 @@ pub fn replay(
     h.0
 }
 
-/// Runs the stressed stream through `est` (fresh from [`estimator`]); the hash of every estimate.
+/// Runs the stressed stream through `est` (fresh from [`estimator_stressed`]); the hash of every
+/// estimate.
 pub fn replay_stressed(traj: &Trajectory, est: &mut Estimator) -> u32 {
     let mut h = Hash::new();
     let mut rng = Rng::new(WORST_SEED);

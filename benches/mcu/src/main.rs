@@ -358,7 +358,7 @@ fn estimator_equality(traj: &Trajectory) -> bool {
     let (Some(host), Some(mut est), Some(mut est2)) = (
         el::HostEstimates::parse(HOST_ESTIMATES),
         el::estimator(traj),
-        el::estimator(traj),
+        el::estimator_stressed(traj),
     ) else {
         out::print(format_args!(
             "{{\"item\":\"error\",\"message\":\"host estimates or estimator configuration\"}}\n"
@@ -462,7 +462,7 @@ fn stack_peaks(traj: &Trajectory) {
         let (b, _) = stack::peak(|| est.step(dt, &f));
         peak = peak.zip(b).map(|(p, b)| p.max(b));
     }
-    let Some(mut est) = el::estimator(traj) else {
+    let Some(mut est) = el::estimator_stressed(traj) else {
         return;
     };
     let mut rng = el::Rng::new(el::WORST_SEED);

@@ -1014,7 +1014,7 @@ pub fn estimator<P: Probe>(p: &mut P, traj: &Trajectory) {
         }
     }
     if p.wants(Item::EstimatorStepWorst) {
-        if let Some(mut est) = el::estimator(traj) {
+        if let Some(mut est) = el::estimator_stressed(traj) {
             let mut rng = el::Rng::new(el::WORST_SEED);
             for n in 0..el::WORST_STEPS {
                 let Some((dt, f)) = el::stress(traj, &mut rng, n) else {
