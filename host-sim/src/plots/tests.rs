@@ -438,6 +438,7 @@ fn estimation_figure_with_the_estimator_in_the_loop_only() {
     sc.actuators.rotor_tau_up_s = None;
     sc.actuators.rotor_tau_down_s = None;
     sc.actuators.arm_tau_s = None;
+    sc.actuators.delay_uncertainty_s = None; // the ideal actuators state no delay budget
     let dir = temp_dir("estimation");
     let opts = RunOptions { progress: false };
     let s = run_controller(&sc, Variant::CsmcDob, Some(&dir), opts).unwrap();
