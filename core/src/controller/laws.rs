@@ -256,6 +256,22 @@ impl Controller {
         }
     }
 
+    /// `(k, phi)` of the eight surfaces as the laws use them (`phi` through [`layer`]): the six
+    /// channels' switching gains and layers, then the arm's. One place for rule 9's lag
+    /// surfaces and rule 11c's in-layer poles `k/phi`.
+    fn surface_gains(&self, dt: f32) -> [(f32, f32); 8] {
+        let (k_arm, boundary_arm) = self.arm_gains();
+        core::array::from_fn(|i| {
+            if i < 6 {
+                let k = self.switching_gain(i);
+                (k, layer(self.gains.boundary[i], k, dt))
+            } else {
+                let j = (i - 6) & 1;
+                (k_arm[j], layer(boundary_arm[j], k_arm[j], dt))
+            }
+        })
+    }
+
     fn surface(&self, i: usize) -> SlidingSurface {
         SlidingSurface {
             lambda: self.gains.lambda[i],
@@ -527,22 +543,14 @@ impl Controller {
             // rule 11c: the bound on what an unstated delay within the budget puts into
             // each surface, the laws' moving dead zone (not run without a budget)
             let t_u = self.design.delay_budget;
+            // the surfaces' (k, phi), for rules 9 and 11c only (not computed on the ideal path)
+            let gains = if lagged || t_u > 0.0 {
+                self.surface_gains(dt)
+            } else {
+                [(0.0, 0.0); 8]
+            };
             if t_u > 0.0 {
-                let (k_arm, boundary_arm) = self.arm_gains();
-                let poles: [f32; 8] = core::array::from_fn(|i| {
-                    let (k, phi) = if i < 6 {
-                        let k = self.switching_gain(i);
-                        (k, layer(g.boundary[i], k, dt))
-                    } else {
-                        let j = (i - 6) & 1;
-                        (k_arm[j], layer(boundary_arm[j], k_arm[j], dt))
-                    };
-                    if phi > 0.0 {
-                        k / phi
-                    } else {
-                        0.0
-                    }
-                });
+                let poles = gains.map(|(k, phi)| if phi > 0.0 { k / phi } else { 0.0 });
                 let g_hat = [laws[0].g_hat, laws[1].g_hat, laws[2].g_hat, laws[3].g_hat];
                 self.delay_bound
                     .update(dt, t_u, &poles, (u_cmd, &g_hat), (&arm.tau, &arm.b_hat));
@@ -596,7 +604,7 @@ impl Controller {
                 }
             }
             if lagged {
-                self.update_lag_surfaces(dt, laws, arm, (u_cmd, u_applied), tau_applied);
+                self.update_lag_surfaces(dt, &gains, laws, arm, (u_cmd, u_applied), tau_applied);
             }
         }
     }
@@ -608,6 +616,7 @@ impl Controller {
     fn update_lag_surfaces(
         &mut self,
         dt: f32,
+        gains: &[(f32, f32); 8],
         laws: &[ChannelLaw; 6],
         arm: &ArmLaw,
         (u_cmd, u_applied): (&[f32; 4], &[f32; 4]),
@@ -625,26 +634,26 @@ impl Controller {
             }
         };
         for i in 0..4 {
-            let k = self.switching_gain(i);
+            let (k, phi) = gains[i];
             let input = LagInput {
                 s: laws[i].s.s,
                 k,
-                phi: layer(g.boundary[i], k, dt),
+                phi,
                 lag_error: laws[i].g_hat * (u_cmd[i] - u_applied[i]),
                 kappa: kap(g.kappa[i]),
             };
             self.lag.update(i, dt, g.switching, &input);
         }
-        let (k_arm, boundary_arm) = self.arm_gains();
         let bt = mul2(
             &arm.b_hat,
             [arm.tau[0] - tau_applied[0], arm.tau[1] - tau_applied[1]],
         );
         for i in 0..2 {
+            let (k, phi) = gains[6 + (i & 1)];
             let input = LagInput {
                 s: arm.s[i].s,
-                k: k_arm[i],
-                phi: layer(boundary_arm[i], k_arm[i], dt),
+                k,
+                phi,
                 lag_error: bt[i],
                 // the arm's observer reads the applied torque (rule 10)
                 kappa: 0.0,
