@@ -32,15 +32,17 @@ pub const INPUT_WORDS: usize = 1 + MEASUREMENT_WORDS + REFERENCE_WORDS;
 /// Words of one stored command.
 pub const COMMAND_WORDS: usize = 15;
 /// Controller variants per step in the host-commands table.
-pub const VARIANTS: usize = 5;
+pub const VARIANTS: usize = 6;
 /// The variants the MCU table measures, in table order: `Variant::ORIGINAL` (the four that
-/// existed when the benchmark was written) and CSMC-DOB (the SITL's default, flown in PIL).
+/// existed when the benchmark was written), CSMC-DOB (the SITL's default, flown in PIL) and
+/// PT2FASMC-USD (the dearest step PIL found, with no item before).
 pub const MEASURED: [Variant; VARIANTS] = [
     Variant::Csmc,
     Variant::AdaptiveT2,
     Variant::Pt2fasmc,
     Variant::Pt2fasmcType1,
     Variant::CsmcDob,
+    Variant::Pt2fasmcUsd,
 ];
 /// `FIS_DIV` of the multi-rate items and of the second host-commands table
 /// (`$OUT_DIR/host_commands_multirate.bin`: the same variants with the multi-rate option on;

@@ -68,11 +68,13 @@ pub enum Item {
     EstimatorStepWorst,
     CsmcDobStep,
     CsmcDobStepWorst,
+    Pt2fasmcUsdStep,
+    Pt2fasmcUsdStepWorst,
 }
 
 impl Item {
     /// Every item, in output order.
-    pub const ALL: [Item; 41] = [
+    pub const ALL: [Item; 43] = [
         Item::CsmcStep,
         Item::AdaptiveT2Step,
         Item::Pt2fasmcStep,
@@ -114,6 +116,8 @@ impl Item {
         Item::EstimatorStepWorst,
         Item::CsmcDobStep,
         Item::CsmcDobStepWorst,
+        Item::Pt2fasmcUsdStep,
+        Item::Pt2fasmcUsdStepWorst,
     ];
     /// Number of items.
     pub const COUNT: usize = Self::ALL.len();
@@ -167,6 +171,8 @@ impl Item {
             Item::EstimatorStepWorst => "estimator_step_worst",
             Item::CsmcDobStep => "csmc_dob_step",
             Item::CsmcDobStepWorst => "csmc_dob_step_worst",
+            Item::Pt2fasmcUsdStep => "pt2fasmc_usd_step",
+            Item::Pt2fasmcUsdStepWorst => "pt2fasmc_usd_step_worst",
         }
     }
 
@@ -250,10 +256,10 @@ pub fn variant_items(v: Variant) -> (Item, Item) {
         Variant::Pt2fasmc => (Item::Pt2fasmcStep, Item::Pt2fasmcStepWorst),
         Variant::Pt2fasmcType1 => (Item::Pt2fasmcType1Step, Item::Pt2fasmcType1StepWorst),
         Variant::CsmcDob => (Item::CsmcDobStep, Item::CsmcDobStepWorst),
+        Variant::Pt2fasmcUsd => (Item::Pt2fasmcUsdStep, Item::Pt2fasmcUsdStepWorst),
         // Not measured on the MCU (only `MEASURED` is replayed): the item of the variant with
         // the same code path.
         Variant::CsmcPaper => (Item::CsmcStep, Item::CsmcStepWorst),
-        Variant::Pt2fasmcUsd => (Item::Pt2fasmcStep, Item::Pt2fasmcStepWorst),
     }
 }
 
