@@ -10,7 +10,8 @@
 //! - the estimator's items (`src/estimator_load.rs`): the host's estimates on the sensor samples
 //!   made from the trajectory -> `$OUT_DIR/host_estimates.bin`;
 //! - the rotor-loss episodes of the stressed items (`workload::rotor_loss_episodes`): per
-//!   variant the decisions and the hash of every command -> `$OUT_DIR/host_decisions.bin`.
+//!   variant, and for PT2FASMC with the multi-rate option, the decisions and the hash of every
+//!   command -> `$OUT_DIR/host_decisions.bin`.
 use std::{env, fs, path::PathBuf};
 
 use mmuav_core::controller::Controller;
@@ -61,18 +62,15 @@ fn main() {
     decisions(&t, &out.join("host_decisions.bin"));
 }
 
-/// The host's rotor-loss episodes per variant (`workload::DECISION_RECORD` bytes each, in
-/// `MEASURED` order), written to `path`.
+/// The host's rotor-loss episodes per run (`workload::DECISION_RECORD` bytes each, in
+/// `workload::decision_run` order), written to `path`.
 fn decisions(t: &Trajectory, path: &std::path::Path) {
     let mut table = Vec::new();
-    for v in MEASURED {
-        let d = workload::rotor_loss_episodes(
-            &mut workload::Unmeasured,
-            workload::Item::CsmcStep,
-            v,
-            t,
-        )
-        .unwrap_or_else(|| panic!("rotor-loss episodes of {}", v.name()));
+    for k in 0..workload::DECISION_RUNS {
+        let (v, cfg, item) = workload::decision_run(k)
+            .unwrap_or_else(|| panic!("rotor-loss run {k} has no configuration"));
+        let d = workload::rotor_loss_episodes(&mut workload::Unmeasured, item, v, &cfg, t)
+            .unwrap_or_else(|| panic!("rotor-loss episodes of {} ({})", v.name(), item.name()));
         table.extend_from_slice(&workload::decision_record(&d));
     }
     fs::write(path, table).unwrap_or_else(|e| panic!("write {}: {e}", path.display()));

@@ -47,7 +47,7 @@ for d in mcu:
               f"{d['compared']} words compared (every 10th step), {d['bit_identical']} bit-identical, "
               f"max |diff| {d['max_abs_diff']}: {'PASS' if d['pass'] else 'FAIL'}")
     elif d["item"] == "host_equality_rotor_decision":
-        print(f"host equality rotor decision {d['variant']}: {d['episodes']} rotor-loss episodes of "
+        print(f"host equality rotor decision {d['variant']} ({d.get('measured_as', '')}): {d['episodes']} rotor-loss episodes of "
               f"{d['steps_per_episode']} steps, the monitor decided in {d['decided']} "
               f"({d['decision_steps_after_stop_sum']} steps after the stops in all), hash of every "
               f"command's bits equal to the host's: {d['hash'] == d['host_hash']}: "

@@ -314,15 +314,22 @@ impl core::fmt::Display for FirstFailed {
     }
 }
 
-/// The rotor-loss episodes' host equality (`host_equality_rotor_decision` lines): per variant,
-/// the monitor decides in every episode and the hash of every command's bits is the host's;
-/// true when every variant passes.
+/// The rotor-loss episodes' host equality (`host_equality_rotor_decision` lines): per run of
+/// `workload::decision_run` (every variant, then PT2FASMC with the multi-rate option), the
+/// monitor decides in every episode and the hash of every command's bits is the host's; true
+/// when every run passes.
 fn decision_equality(traj: &Trajectory) -> bool {
     let mut ok = true;
-    for (vi, v) in trajectory::MEASURED.iter().copied().enumerate() {
-        let (_, item) = workload::variant_items(v);
-        let got = workload::rotor_loss_episodes(&mut Unmeasured, item, v, traj);
-        let want = workload::decision_at(HOST_DECISIONS, vi);
+    for k in 0..workload::DECISION_RUNS {
+        let Some((v, cfg, item)) = workload::decision_run(k) else {
+            out::print(format_args!(
+                "{{\"item\":\"error\",\"message\":\"rotor-loss run configuration\"}}\n"
+            ));
+            ok = false;
+            continue;
+        };
+        let got = workload::rotor_loss_episodes(&mut Unmeasured, item, v, &cfg, traj);
+        let want = workload::decision_at(HOST_DECISIONS, k);
         let (pass, d, host_hash) = match (got, want) {
             (Some(d), Some(w)) => (d == w && d.decided == 6, d, w.hash),
             _ => (
@@ -337,8 +344,9 @@ fn decision_equality(traj: &Trajectory) -> bool {
         };
         ok &= pass;
         out::print(format_args!(
-            "{{\"item\":\"host_equality_rotor_decision\",\"variant\":\"{}\",\"episodes\":6,\"steps_per_episode\":{},\"decided\":{},\"decision_steps_after_stop_sum\":{},\"hash\":{},\"host_hash\":{},\"pass\":{}}}\n",
+            "{{\"item\":\"host_equality_rotor_decision\",\"variant\":\"{}\",\"measured_as\":\"{}\",\"episodes\":6,\"steps_per_episode\":{},\"decided\":{},\"decision_steps_after_stop_sum\":{},\"hash\":{},\"host_hash\":{},\"pass\":{}}}\n",
             v.name(),
+            item.name(),
             workload::EPISODE_STEPS,
             d.decided,
             d.steps_after_stop,

@@ -381,7 +381,7 @@ pub fn multirate_controller() -> Option<Controller> {
 
 /// PT2FASMC's full step with the multi-rate option ([`MULTIRATE_DIV`] groups) on the stored
 /// trajectory, then on the stressed inputs of [`worst_steps`] (the same seed as
-/// `pt2fasmc_step_worst`, so the same inputs).
+/// `pt2fasmc_step_worst`, so the same inputs) and its rotor-loss episodes.
 pub fn multirate_steps<P: Probe>(p: &mut P, traj: &Trajectory) {
     if p.wants(Item::Pt2fasmcMultirateStep) {
         if let Some(mut c) = multirate_controller() {
@@ -403,11 +403,12 @@ pub fn multirate_steps<P: Probe>(p: &mut P, traj: &Trajectory) {
     if !p.wants(item) {
         return;
     }
-    let Some(mut c) = multirate_controller() else {
+    let (Some(mut c), Some(cfg)) = (multirate_controller(), multirate_config()) else {
         return;
     };
-    // the same stressed inputs as the single-rate worst case
+    // the same stressed inputs as the single-rate worst case, then the same rotor-loss episodes
     stressed_steps(p, traj, item, Item::Pt2fasmcStepWorst, &mut c);
+    let _ = rotor_loss_episodes(p, item, Variant::Pt2fasmc, &cfg, traj);
 }
 
 /// xorshift32: a deterministic source of stress inputs.
@@ -478,7 +479,7 @@ pub fn worst_steps<P: Probe>(p: &mut P, traj: &Trajectory) {
         }
         let Some(mut c) = controller(v) else { continue };
         stressed_steps(p, traj, item, item, &mut c);
-        let _ = rotor_loss_episodes(p, item, v, traj);
+        let _ = rotor_loss_episodes(p, item, v, &ControllerConfig::default(), traj);
     }
 }
 
@@ -529,7 +530,26 @@ pub fn decision_record(d: &Decisions) -> [u8; DECISION_RECORD] {
     b
 }
 
-/// Variant `vi`'s record (in `MEASURED` order) from the host's table.
+/// Rotor-loss runs in the host's table ([`decision_run`]).
+pub const DECISION_RUNS: usize = VARIANTS + 1;
+
+/// The `k`-th rotor-loss run of the host's table: the variant, its configuration and the item
+/// that measures its episodes. First every variant of `MEASURED` at the default configuration
+/// (its `*_step_worst`), then PT2FASMC with the multi-rate option
+/// (`pt2fasmc_multirate_step_worst`).
+pub fn decision_run(k: usize) -> Option<(Variant, ControllerConfig, Item)> {
+    match MEASURED.get(k) {
+        Some(&v) => Some((v, ControllerConfig::default(), variant_items(v).1)),
+        None if k == VARIANTS => Some((
+            Variant::Pt2fasmc,
+            multirate_config()?,
+            Item::Pt2fasmcMultirateStepWorst,
+        )),
+        None => None,
+    }
+}
+
+/// Run `vi`'s record ([`decision_run`] order) from the host's table.
 pub fn decision_at(table: &[u8], vi: usize) -> Option<Decisions> {
     let rec = table.get(vi * DECISION_RECORD..(vi + 1) * DECISION_RECORD)?;
     let w = |k: usize| -> Option<u32> {
@@ -562,9 +582,10 @@ pub fn rotor_loss_episodes<P: Probe>(
     p: &mut P,
     item: Item,
     v: Variant,
+    cfg: &ControllerConfig,
     traj: &Trajectory,
 ) -> Option<Decisions> {
-    let phys = ControllerConfig::default().physical;
+    let phys = cfg.physical;
     let rotors = RotorAllocator::new(&phys);
     let r0 = traj.step(0)?.reference;
     let r = Reference {
@@ -579,7 +600,7 @@ pub fn rotor_loss_episodes<P: Probe>(
         hash: FNV_BASIS,
     };
     for rotor in 0..6 {
-        let mut c = controller(v)?;
+        let mut c = Controller::new(v, cfg).ok()?;
         let mut m = Measurement {
             attitude: [0.0, 0.0, r.yaw],
             position: r.position,
