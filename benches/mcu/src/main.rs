@@ -63,17 +63,69 @@ const CAP: usize = 2560;
 /// Figures noted per item.
 const NOTES: usize = 2;
 
+/// The item whose timed calls a profiling build brackets with [`m4_window_start`] and
+/// [`m4_window_end`] (`M4_WINDOW_ITEM=pt2fasmc_usd_step cargo build --release`, then
+/// `m4-profile ELF --window m4_window_start,m4_window_end`). Unset (every other build), the
+/// markers are not called and the timed code is the same.
+const WINDOW_ITEM: Option<&str> = option_env!("M4_WINDOW_ITEM");
+/// With [`WINDOW_ITEM`]: only this 0-based call of the item (a step number for the replayed
+/// items) is bracketed, for one step's profile.
+const WINDOW_CALL: Option<&str> = option_env!("M4_WINDOW_CALL");
+
+static mut M4_WINDOW: u32 = 0;
+
+/// Opens an `m4-profile` window (`--window m4_window_start,m4_window_end`). Different volatile
+/// stores keep the two markers from being merged into one symbol.
+#[inline(never)]
+#[no_mangle]
+pub extern "C" fn m4_window_start() {
+    // SAFETY: a single-threaded firmware writes this static only here and in m4_window_end.
+    unsafe { core::ptr::write_volatile(&raw mut M4_WINDOW, 1) }
+}
+
+/// Closes the window [`m4_window_start`] opened.
+#[inline(never)]
+#[no_mangle]
+pub extern "C" fn m4_window_end() {
+    // SAFETY: as in m4_window_start.
+    unsafe { core::ptr::write_volatile(&raw mut M4_WINDOW, 0) }
+}
+
+/// The profiling window of this build: the item and the call (None: every call), from
+/// [`WINDOW_ITEM`] and [`WINDOW_CALL`]; `Err` names what is wrong with them.
+fn window() -> Result<Option<(Item, Option<u32>)>, &'static str> {
+    let Some(name) = WINDOW_ITEM else {
+        return Ok(None);
+    };
+    let item = Item::from_name(name).ok_or("M4_WINDOW_ITEM is not an item name")?;
+    let call = match WINDOW_CALL {
+        None => None,
+        Some(c) => Some(
+            c.parse::<u32>()
+                .map_err(|_| "M4_WINDOW_CALL is not a call number")?,
+        ),
+    };
+    Ok(Some((item, call)))
+}
+
 /// The firmware's [`Probe`]: SysTick timing of every call, per item.
 struct Firmware<'a> {
     timer: &'a Timer,
     samples: [Samples<CAP>; Item::COUNT],
     notes: [[Option<(&'static str, u32)>; NOTES]; Item::COUNT],
+    /// The profiling window ([`window`]) and the calls of its item so far.
+    window: Option<(Item, Option<u32>)>,
+    window_calls: u32,
 }
 
 impl Probe for Firmware<'_> {
     #[inline(always)]
     fn measure<R>(&mut self, item: Item, f: impl FnOnce() -> R) -> R {
-        let (n, r) = self.timer.time(f);
+        let (n, r) = if WINDOW_ITEM.is_some() {
+            self.measure_in_window(item, f)
+        } else {
+            self.timer.time(f)
+        };
         if let Some(s) = self.samples.get_mut(item.index()) {
             s.push(n);
         }
@@ -168,10 +220,22 @@ fn main() -> ! {
     // Pass 2, timed, logging off (formatting a record on the semihosting console would be
     // counted in the step that logs it; a flight build would log to a buffer).
     log::set_max_level(log::LevelFilter::Off);
+    let window = match window() {
+        Ok(w) => w,
+        Err(e) => {
+            out::print(format_args!(
+                "{{\"item\":\"error\",\"message\":\"{}\"}}\n",
+                e
+            ));
+            out::exit(false)
+        }
+    };
     let mut fw = Firmware {
         timer: &timer,
         samples: [const { Samples::new() }; Item::COUNT],
         notes: [[None; NOTES]; Item::COUNT],
+        window,
+        window_calls: 0,
     };
     workload::run_all(&mut fw, &traj, None);
     trig_micromath(&mut fw, &traj);
@@ -189,6 +253,33 @@ fn main() -> ! {
     }
     trig_accuracy();
     out::exit(ok)
+}
+
+impl Firmware<'_> {
+    /// [`Timer::time`] of `f`, bracketed by the profiling markers when this call is the
+    /// window's.
+    #[inline(always)]
+    fn measure_in_window<R>(&mut self, item: Item, f: impl FnOnce() -> R) -> (u32, R) {
+        use core::sync::atomic::{compiler_fence, Ordering};
+        let open = match self.window {
+            Some((w, call)) if w == item => {
+                let k = self.window_calls;
+                self.window_calls = k.saturating_add(1);
+                call.is_none_or(|c| c == k)
+            }
+            _ => false,
+        };
+        if open {
+            m4_window_start();
+        }
+        compiler_fence(Ordering::SeqCst);
+        let nr = self.timer.time(f);
+        compiler_fence(Ordering::SeqCst);
+        if open {
+            m4_window_end();
+        }
+        nr
+    }
 }
 
 /// `micromath`'s `sin` and `cos` of each step's five angles (firmware only: the host example
