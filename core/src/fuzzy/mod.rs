@@ -163,8 +163,7 @@ impl<const INPUTS: usize, const MFS: usize, const N: usize> Fis<INPUTS, MFS, N> 
         f: &Firing<N>,
         out: &mut Reduction<N>,
     ) -> Result<(), FuzzyError> {
-        let c = self.rules.lower_ratio();
-        match proportional::reduce(&self.theta, &f.lower, &f.upper, c, &mut self.warm) {
+        match self.fast_path(f) {
             Some(p) => {
                 p.write(&self.theta, &f.upper, out);
                 Ok(())
@@ -179,14 +178,31 @@ impl<const INPUTS: usize, const MFS: usize, const N: usize> Fis<INPUTS, MFS, N> 
     /// The crisp output `y` (57) and the mean basis `W`, written into `w`: what the adaptive
     /// laws need, the same bits as `eval_firing(f)`'s `y` and `w`.
     pub fn eval_mean_into(&mut self, f: &Firing<N>, w: &mut [f32; N]) -> Result<f32, FuzzyError> {
-        let c = self.rules.lower_ratio();
-        match proportional::reduce(&self.theta, &f.lower, &f.upper, c, &mut self.warm) {
+        match self.fast_path(f) {
             Some(p) => {
                 p.mean_basis(&self.theta, &f.upper, w);
                 Ok(p.y)
             }
             None => self.reduce_general_mean(f, w),
         }
+    }
+
+    /// The fast path's answer for `f` (module `proportional`), or `None` for the general
+    /// reducer. A rule base of uncertain-standard-deviation sets
+    /// ([`RuleBase::is_proportional`] false) is first tested at its first rule: its firings
+    /// are nearly never proportional, and the fast path's check over all `N` rules cost
+    /// pt2fasmc-usd 940 instructions per declined call on the M4F (docs/performance.md). The
+    /// test declines only firings the fast path declines too, and changes nothing, so every
+    /// answer is the same bits; a proportional rule base goes straight to the fast path.
+    #[inline(always)]
+    fn fast_path(&mut self, f: &Firing<N>) -> Option<proportional::Proportional> {
+        let c = self.rules.lower_ratio();
+        if !self.rules.is_proportional()
+            && !proportional::first_rule_proportional(&f.lower, &f.upper, c)
+        {
+            return None;
+        }
+        proportional::reduce(&self.theta, &f.lower, &f.upper, c, &mut self.warm)
     }
 
     /// [`Self::reduce_general`] keeping only `y` and the mean basis, in its own frame too: the

@@ -43,7 +43,8 @@
 //! the normal range (`2^-126`; it would carry less than 24 bits). Otherwise, or when a result is not finite (a non-finite or
 //! huge consequent), the caller takes the general reducer, which gives the typed error or the
 //! rescaled answer. Non-proportional footprints (uncertain mean or standard deviation) fail the
-//! first condition and always take the general path.
+//! first condition and always take the general path; for a rule base of such sets `Fis` tests
+//! the first rule ([`first_rule_proportional`]) before the whole check.
 //!
 //! # Accuracy (against the f64 brute force on the same f32 inputs)
 //!
@@ -176,6 +177,16 @@ fn solve_end(
         }
     }
     (best.0, best.1, best.2, best.3, passes)
+}
+
+/// Whether the first rule meets [`reduce`]'s proportionality condition (`upper >= 0`, `lower
+/// == c * upper` in f32): when it does not, `reduce` declines the firing. A cheap test for
+/// footprints that are not proportional by construction (module doc, "When it applies").
+pub(crate) fn first_rule_proportional(lower: &[f32], upper: &[f32], c: f32) -> bool {
+    match (lower.first(), upper.first()) {
+        (Some(&l), Some(&u)) => u >= 0.0 && l == c * u,
+        _ => true,
+    }
 }
 
 /// The fast reduction of a proportional firing (module doc), or `None` when it does not apply
@@ -502,5 +513,43 @@ mod tests {
         let mut w = [0.0f32; 9];
         let y = twin.eval_mean_into(&g, &mut w).unwrap();
         assert_eq!((y.to_bits(), w), (direct.y.to_bits(), direct.w));
+    }
+
+    /// On a rule base of uncertain-std sets `Fis` tests the first rule before the fast path
+    /// (`Fis::fast_path`). A firing that is proportional after all (here the proportional rule
+    /// base's own) still takes the fast path, the same bits as on the proportional rule base;
+    /// one proportional at its first rule only takes the general reducer, bit for bit.
+    #[test]
+    fn uncertain_std_rule_bases_keep_the_fast_path_for_proportional_firings() {
+        use super::super::{Fis2x3, RuleBase};
+        let ranges = [(-1.0, 1.0), (-2.0, 2.0)];
+        let prop = RuleBase::uniform(ranges, 1.0).unwrap();
+        let usd = RuleBase::uniform_with_std_ratio(ranges, 1.0, 0.6).unwrap();
+        assert!(prop.is_proportional() && !usd.is_proportional());
+        let theta: [f32; 9] = core::array::from_fn(|i| (i as f32 * 0.37).sin());
+        let f = prop.firing_scaled(&[0.3, -0.4]).unwrap();
+        let mut on_prop = Fis2x3::new(prop, theta, TypeReducer::Exact).unwrap();
+        let mut on_usd = Fis2x3::new(usd, theta, TypeReducer::Exact).unwrap();
+        assert_eq!(
+            on_usd.eval_firing(&f).unwrap(),
+            on_prop.eval_firing(&f).unwrap()
+        );
+        assert!(on_usd.warm_start().end_points()[0].is_finite());
+        let mut g = f;
+        for l in g.lower.iter_mut().skip(1) {
+            *l *= 0.5;
+        }
+        assert!(first_rule_proportional(
+            &g.lower,
+            &g.upper,
+            usd.lower_ratio()
+        ));
+        let mut fresh = Fis2x3::new(usd, theta, TypeReducer::Exact).unwrap();
+        let via_fis = fresh.eval_firing(&g).unwrap();
+        let direct = TypeReducer::Exact
+            .reduce(&theta, &g, &mut SortOrder::new())
+            .unwrap();
+        assert_eq!(via_fis, direct);
+        assert!(!fresh.warm_start().end_points()[0].is_finite());
     }
 }
