@@ -480,13 +480,18 @@ fn reduce_core(
     {
         return Err(FuzzyError::InvalidSize);
     }
-    // 1. Checks.
+    // 1. Checks. The running maxima take `a > max` rather than `f32::max`: the same value
+    // here (neither operand is NaN, the values are >= +0), without a call to `fmaxf` per rule
+    // on the M4F, which has no float max instruction (2 N calls per reduction).
     let mut theta_max = 0.0f32;
     for &t in theta {
         if !t.is_finite() {
             return Err(FuzzyError::NonFiniteConsequent);
         }
-        theta_max = theta_max.max(libm::fabsf(t));
+        let a = libm::fabsf(t);
+        if a > theta_max {
+            theta_max = a;
+        }
     }
     let mut up_max = 0.0f32;
     for (&l, &u) in lower.iter().zip(upper) {
@@ -494,7 +499,9 @@ fn reduce_core(
         if !(l >= 0.0 && l <= u && u.is_finite()) {
             return Err(FuzzyError::InvalidFiring);
         }
-        up_max = up_max.max(u);
+        if u > up_max {
+            up_max = u;
+        }
     }
     if up_max <= 0.0 {
         return Err(FuzzyError::NoRuleFires);
