@@ -17,6 +17,7 @@
 #[allow(dead_code)]
 mod estimator_load;
 mod log_shim;
+mod m4_window;
 mod measure;
 mod out;
 mod stack;
@@ -63,33 +64,13 @@ const CAP: usize = 2560;
 /// Figures noted per item.
 const NOTES: usize = 2;
 
-/// The item whose timed calls a profiling build brackets with [`m4_window_start`] and
-/// [`m4_window_end`] (`M4_WINDOW_ITEM=pt2fasmc_usd_step cargo build --release`, then
+/// The item whose timed calls a profiling build brackets with the markers of [`m4_window`] (`M4_WINDOW_ITEM=pt2fasmc_usd_step cargo build --release`, then
 /// `m4-profile ELF --window m4_window_start,m4_window_end`). Unset (every other build), the
 /// markers are not called and the timed code is the same.
 const WINDOW_ITEM: Option<&str> = option_env!("M4_WINDOW_ITEM");
 /// With [`WINDOW_ITEM`]: only this 0-based call of the item (a step number for the replayed
 /// items) is bracketed, for one step's profile.
 const WINDOW_CALL: Option<&str> = option_env!("M4_WINDOW_CALL");
-
-static mut M4_WINDOW: u32 = 0;
-
-/// Opens an `m4-profile` window (`--window m4_window_start,m4_window_end`). Different volatile
-/// stores keep the two markers from being merged into one symbol.
-#[inline(never)]
-#[no_mangle]
-pub extern "C" fn m4_window_start() {
-    // SAFETY: a single-threaded firmware writes this static only here and in m4_window_end.
-    unsafe { core::ptr::write_volatile(&raw mut M4_WINDOW, 1) }
-}
-
-/// Closes the window [`m4_window_start`] opened.
-#[inline(never)]
-#[no_mangle]
-pub extern "C" fn m4_window_end() {
-    // SAFETY: as in m4_window_start.
-    unsafe { core::ptr::write_volatile(&raw mut M4_WINDOW, 0) }
-}
 
 /// The profiling window of this build: the item and the call (None: every call), from
 /// [`WINDOW_ITEM`] and [`WINDOW_CALL`]; `Err` names what is wrong with them.
@@ -260,7 +241,6 @@ impl Firmware<'_> {
     /// window's.
     #[inline(always)]
     fn measure_in_window<R>(&mut self, item: Item, f: impl FnOnce() -> R) -> (u32, R) {
-        use core::sync::atomic::{compiler_fence, Ordering};
         let open = match self.window {
             Some((w, call)) if w == item => {
                 let k = self.window_calls;
@@ -269,16 +249,7 @@ impl Firmware<'_> {
             }
             _ => false,
         };
-        if open {
-            m4_window_start();
-        }
-        compiler_fence(Ordering::SeqCst);
-        let nr = self.timer.time(f);
-        compiler_fence(Ordering::SeqCst);
-        if open {
-            m4_window_end();
-        }
-        nr
+        m4_window::bracket(open, || self.timer.time(f))
     }
 }
 

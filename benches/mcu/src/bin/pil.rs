@@ -23,6 +23,9 @@
 #![no_main]
 
 #[allow(dead_code)]
+#[path = "../m4_window.rs"]
+mod m4_window;
+#[allow(dead_code)]
 #[path = "../measure.rs"]
 mod measure;
 #[allow(dead_code)]
@@ -825,6 +828,26 @@ fn run(timer: &Timer, cal: &measure::Calibration, painted: usize) -> ! {
     }
 }
 
+/// The step whose `Controller::step` a profiling build brackets with the markers of
+/// [`m4_window`] (`M4_WINDOW_STEP=<n> cargo build --release --bin pil`, the host's step index;
+/// then a QEMU with m4-profile's plugin, benches/mcu/README.md). Unset (every other build), no
+/// marker is called; a value that is not a step number fails the build.
+const WINDOW_STEP: Option<u64> = step_number(option_env!("M4_WINDOW_STEP"));
+
+/// `s` as a decimal step number, evaluated at compile time (a bad value is a build error).
+const fn step_number(s: Option<&str>) -> Option<u64> {
+    let Some(s) = s else { return None };
+    let b = s.as_bytes();
+    assert!(!b.is_empty(), "M4_WINDOW_STEP is not a step number");
+    let (mut n, mut i) = (0u64, 0usize);
+    while i < b.len() {
+        assert!(b[i].is_ascii_digit(), "M4_WINDOW_STEP is not a step number");
+        n = n * 10 + (b[i] - b'0') as u64;
+        i += 1;
+    }
+    Some(n)
+}
+
 /// One control step: reset and told rotor effectiveness as the host asks, then `Controller::step`,
 /// timed. Not inlined, so the stack it needs is below the loop's frame.
 #[inline(never)]
@@ -840,7 +863,14 @@ fn step(
     if s.flags & wire::IN_EFFECTIVENESS != 0 {
         c.set_rotor_effectiveness(s.effectiveness);
     }
-    let (n, cmd) = timer.time(|| c.step(s.dt, &s.measurement, &s.reference));
+    let (n, cmd) = if WINDOW_STEP.is_some() {
+        let open = WINDOW_STEP == Some(s.step);
+        m4_window::bracket(open, || {
+            timer.time(|| c.step(s.dt, &s.measurement, &s.reference))
+        })
+    } else {
+        timer.time(|| c.step(s.dt, &s.measurement, &s.reference))
+    };
     let rep = wire::StepReport {
         flags: 0,
         instructions: n,
