@@ -434,11 +434,6 @@ fn measure_real_vehicle_missions() {
     ];
     let mut default_flew = 0;
     for src in ["mocap", "rtk_gnss"] {
-        let real = if src == "mocap" {
-            MOCAP_SCENARIO
-        } else {
-            GNSS_SCENARIO
-        };
         for (actuators, ideal, stated) in [
             ("ideal", true, false),
             ("real", false, false),
@@ -453,22 +448,12 @@ fn measure_real_vehicle_missions() {
             ] {
                 let (mut flew, mut worst, mut failed) = (0, 0.0f32, vec![]);
                 for seed in 0..10 {
-                    let text = sitl_as(real, ideal, stated);
-                    let text = text.replacen(
-                        "model = \"real\"\nseed = 1",
-                        &format!(
-                            "model = \"real\"\nseed = {seed}\n[sensors.fix]\nsource = \"{src}\""
-                        ),
-                        1,
-                    );
-                    assert!(text.contains(&format!("seed = {seed}\n[sensors.fix]")));
+                    let text = real_vehicle(src, ideal, stated, seed);
                     let sc = Scenario::from_toml_str(&text).expect("scenario");
                     assert_eq!(sc.actuators.ideal, ideal);
                     assert_eq!(sc.noise.position > 0.0, stated);
                     let (f, v, _) = fly_on(&sc, variant, &items, 90.0, None);
-                    let st = v.state();
-                    let miss = (st.truth.position[0] - 8.0).hypot(st.truth.position[1] + 6.0);
-                    if f.halted.is_none() && f.reached == [0, 1, 2, 3] && !st.armed && miss < 0.5 {
+                    if flew_the_mission(&f, &v) {
                         flew += 1;
                         worst = worst.max(f.worst_tracking);
                     } else {
@@ -490,6 +475,98 @@ fn measure_real_vehicle_missions() {
         default_flew, 10,
         "the SITL's default controller on its default scenario"
     );
+}
+
+/// The SITL's vehicle with fix source `src` (`"mocap"`, `"rtk_gnss"`) and sensor seed `seed`:
+/// [`sitl_as`] of `scenarios/scenario2-mocap.toml` or `scenario2-gnss.toml`.
+fn real_vehicle(src: &str, ideal: bool, stated: bool, seed: u64) -> String {
+    let real = if src == "mocap" {
+        MOCAP_SCENARIO
+    } else {
+        GNSS_SCENARIO
+    };
+    let text = sitl_as(real, ideal, stated).replacen(
+        "model = \"real\"\nseed = 1",
+        &format!("model = \"real\"\nseed = {seed}\n[sensors.fix]\nsource = \"{src}\""),
+        1,
+    );
+    assert!(text.contains(&format!("seed = {seed}\n[sensors.fix]")));
+    text
+}
+
+/// The mission of [`measure_real_vehicle_missions`] flown: no halt, every item reached, disarmed
+/// within 0.5 m of the landing point (8 m north, 6 m east; true position).
+fn flew_the_mission(f: &Flight, v: &SimVehicle) -> bool {
+    let st = v.state();
+    let miss = (st.truth.position[0] - 8.0).hypot(st.truth.position[1] + 6.0);
+    f.halted.is_none() && f.reached == [0, 1, 2, 3] && !st.armed && miss < 0.5
+}
+
+/// Scenario 2's 25 % loss of effectiveness of U2 at 10 s (scenarios/scenario2-mocap.toml's
+/// `[[faults]]`), and with `payload` its mass change at 5 s as well (m x 1.9, m1 and m2 x 1.7),
+/// appended to a scenario text (whose last section is not an array of tables).
+fn with_u2_loss(text: &str, payload: bool) -> String {
+    let mut t = format!(
+        "{text}\n[[faults]]\nchannel = \"U2\"\nkind = \"loss_of_effectiveness\"\n\
+         start_s = 10.0\nmagnitude = 0.75\n"
+    );
+    if payload {
+        for (p, k) in [("m", 1.9), ("m1", 1.7), ("m2", 1.7)] {
+            t += &format!(
+                "\n[[parameter_changes]]\nstart_s = 5.0\nparameter = \"{p}\"\nfactor = {k}\n"
+            );
+        }
+    }
+    t
+}
+
+/// The case that separates csmc-dob from PT2FASMC on the real actuators with the delay budget
+/// (docs/results.md, "Why csmc-dob, csmc and adaptive-t2 have no real-actuator margins"):
+/// Scenario 2's 25 % loss of U2 at 10 s, during the mission of
+/// [`measure_real_vehicle_missions`] (about the end of its first leg), on the SITL's vehicle
+/// (real actuators, `[noise]` stated) with either fix source, alone and after Scenario 2's
+/// payload at 5 s, sensor seeds 0 to 9. Criteria, stated before the first run: the mission's
+/// ([`flew_the_mission`]). Prints a table row per case and controller; asserts nothing:
+/// `cargo test -p mmuav-gateway --profile ci measure_u2_loss_in_flight -- --ignored --nocapture`
+#[test]
+#[ignore = "a measurement (80 flights): docs/mavlink.md, The real vehicle"]
+fn measure_u2_loss_in_flight() {
+    let items = [
+        item(0, MavCmd::MAV_CMD_NAV_TAKEOFF, 0.0, 0.0, 3.0, 0.0),
+        item(1, MavCmd::MAV_CMD_NAV_WAYPOINT, 8.0, 0.0, 3.0, 0.0),
+        item(2, MavCmd::MAV_CMD_NAV_WAYPOINT, 8.0, 6.0, 3.0, 2.0),
+        item(3, MavCmd::MAV_CMD_NAV_LAND, 8.0, 6.0, 0.0, 0.0),
+    ];
+    for src in ["mocap", "rtk_gnss"] {
+        for (case, payload) in [
+            ("U2 -25 % at 10 s", false),
+            ("payload at 5 s, U2 -25 % at 10 s", true),
+        ] {
+            for variant in [Variant::CsmcDob, Variant::Pt2fasmc] {
+                let (mut flew, mut worst, mut failed) = (0, 0.0f32, vec![]);
+                for seed in 0..10 {
+                    let text = with_u2_loss(&real_vehicle(src, false, true, seed), payload);
+                    let sc = Scenario::from_toml_str(&text).expect("scenario");
+                    assert_eq!(sc.faults.len(), 1);
+                    let (f, v, _) = fly_on(&sc, variant, &items, 90.0, None);
+                    worst = worst.max(f.worst_tracking);
+                    if flew_the_mission(&f, &v) {
+                        flew += 1;
+                    } else {
+                        let st = v.state();
+                        failed.push(format!(
+                            "seed {seed}: halted {:?}, reached {:?}, armed {}, at {:?}",
+                            f.halted, f.reached, st.armed, st.truth.position
+                        ));
+                    }
+                }
+                eprintln!(
+                    "| {src} | {case} | {} | {flew}/10 | {worst:.3} | {failed:?} |",
+                    variant.name()
+                );
+            }
+        }
+    }
 }
 
 /// The commands of one `test_rotor_out.py` run (arm, take-off to 5 m, motor 1 off, land) at the
@@ -522,17 +599,17 @@ fn rotor_out_commands(arm: f64, takeoff: f64, fault: f64, land: f64) -> Vec<(f64
     ]
 }
 
-/// Steps `sc` with the SITL's controller, each command handled when the simulation time reaches
+/// Steps `sc` with controller `variant`, each command handled when the simulation time reaches
 /// its time (as the paced loop handles a datagram between steps), until `until` s, a halt, or a
 /// disarm after the last command. Returns the vehicle, every STATUSTEXT and the true position
 /// at each command.
 fn replay(
     sc: &Scenario,
+    variant: Variant,
     cmds: &[(f64, MavMessage)],
     until: f64,
 ) -> (SimVehicle, Vec<String>, Vec<[f32; 3]>) {
-    let mut v =
-        SimVehicle::new(sc, crate::sim_vehicle::DEFAULT_CONTROLLER, false, false).expect("sim");
+    let mut v = SimVehicle::new(sc, variant, false, false).expect("sim");
     let mut gw = Gateway::new(Default::default());
     let mut l = Link {
         gcs: Codec::new(255, 190, None),
@@ -564,13 +641,14 @@ fn replay(
 /// wrong.
 fn rotor_out_outcome(
     sc: &Scenario,
+    variant: Variant,
     arm: f64,
     takeoff: f64,
     fault: f64,
     land: f64,
 ) -> Result<f32, String> {
     let cmds = rotor_out_commands(arm, takeoff, fault, land);
-    let (mut v, seen, at) = replay(sc, &cmds, land + 60.0);
+    let (mut v, seen, at) = replay(sc, variant, &cmds, land + 60.0);
     let st = v.state();
     if let Some(h) = v.halted() {
         return Err(format!("halted at t={:.3}: {h}", st.time));
@@ -619,8 +697,15 @@ fn logged_python_rotor_out_runs_land() {
         (0.0, 0.024, 8.8, 28.915),
         (0.0, 0.014, 8.721, 28.767),
     ] {
-        let d = rotor_out_outcome(&sc, arm, to, fault, land)
-            .unwrap_or_else(|e| panic!("run ({arm}, {to}, {fault}, {land}): {e}"));
+        let d = rotor_out_outcome(
+            &sc,
+            crate::sim_vehicle::DEFAULT_CONTROLLER,
+            arm,
+            to,
+            fault,
+            land,
+        )
+        .unwrap_or_else(|e| panic!("run ({arm}, {to}, {fault}, {land}): {e}"));
         assert!(
             d <= 1.0,
             "run ({arm}, {to}, {fault}, {land}) landed {d} m off"
@@ -630,21 +715,27 @@ fn logged_python_rotor_out_runs_land() {
 
 /// The sequence of [`logged_python_rotor_out_runs_land`] with the fault at 60 steps 4 ms apart
 /// (8.70-8.936 s: about two periods of csmc-dob's hover oscillation on the real actuators) and
-/// LAND 20.1 s after it. Prints each run and the counts; asserts nothing (a measurement):
+/// LAND 20.1 s after it, for csmc-dob and PT2FASMC (the two the SITL's default was chosen
+/// between). Prints each run and the counts; asserts nothing (a measurement):
 /// `cargo test -p mmuav-gateway --profile ci measure_rotor_off_at_hover -- --ignored --nocapture`
 #[test]
-#[ignore = "a measurement (60 runs): docs/mavlink.md, The real vehicle"]
+#[ignore = "a measurement (2 x 60 runs): docs/mavlink.md, The real vehicle"]
 fn measure_rotor_off_at_hover() {
     let sc = Scenario::from_toml_str(DEFAULT_SCENARIO).expect("scenario");
-    let (mut ok, mut worst, runs) = (0, 0.0f32, 60);
-    for k in 0..runs {
-        let fault = 8.7 + 0.004 * k as f64;
-        let r = rotor_out_outcome(&sc, 0.0, 0.02, fault, fault + 20.1);
-        if let Ok(d) = r {
-            ok += usize::from(d <= 1.0);
-            worst = worst.max(d);
+    for variant in [Variant::CsmcDob, Variant::Pt2fasmc] {
+        let (mut ok, mut worst, runs) = (0, 0.0f32, 60);
+        for k in 0..runs {
+            let fault = 8.7 + 0.004 * k as f64;
+            let r = rotor_out_outcome(&sc, variant, 0.0, 0.02, fault, fault + 20.1);
+            if let Ok(d) = r {
+                ok += usize::from(d <= 1.0);
+                worst = worst.max(d);
+            }
+            eprintln!("{}: fault at {fault:.3} s: {r:?}", variant.name());
         }
-        eprintln!("fault at {fault:.3} s: {r:?}");
+        eprintln!(
+            "{}: {ok} of {runs} landed within 1 m of the hold point (worst {worst:.3} m)",
+            variant.name()
+        );
     }
-    eprintln!("{ok} of {runs} landed within 1 m of the hold point (worst {worst:.3} m)");
 }
