@@ -19,7 +19,7 @@ use mmuav_gateway::frames::Home;
 use mmuav_gateway::gateway::{Envelope, Gateway, GatewayConfig};
 use mmuav_gateway::link::{Link, LinkSpec};
 use mmuav_gateway::runner::{self, Speed};
-use mmuav_gateway::sim_vehicle::{SimVehicle, DEFAULT_SCENARIO};
+use mmuav_gateway::sim_vehicle::{SimVehicle, DEFAULT_CONTROLLER, DEFAULT_SCENARIO};
 use mmuav_gateway::streams::{Scheduler, Stream};
 use mmuav_gateway::tlog::Tlog;
 use mmuav_sim::scenario::Scenario;
@@ -53,9 +53,9 @@ struct SitlArgs {
     /// `[sensors.fix] source = "rtk_gnss"`, or `model = "true_state"` for the true state.
     #[arg(long, value_name = "FILE")]
     sensors: Option<PathBuf>,
-    /// Controller: csmc-dob (the default), csmc, csmc-paper, adaptive-t2, pt2fasmc,
-    /// pt2fasmc-type1, pt2fasmc-usd.
-    #[arg(long, default_value = "csmc-dob")]
+    /// Controller: pt2fasmc (the default), pt2fasmc-type1, pt2fasmc-usd, csmc-dob, csmc,
+    /// csmc-paper, adaptive-t2.
+    #[arg(long, default_value = DEFAULT_CONTROLLER.name())]
     controller: String,
     /// Simulation speed: a factor of real time (0 < X <= 1000) or `max`.
     #[arg(long, default_value = "1")]

@@ -569,6 +569,58 @@ fn measure_u2_loss_in_flight() {
     }
 }
 
+/// The SITL's default (controller and vehicle) flies the mission of
+/// [`measure_real_vehicle_missions`] through Scenario 2's payload at 5 s and 25 % loss of U2 at
+/// 10 s and lands: the mission's criteria ([`flew_the_mission`]), on the default scenario (motion
+/// capture, sensor seed 1) and on RTK GNSS with sensor seed 2, the flight csmc-dob, the default
+/// before PT2FASMC, lands 1.5 m from the landing point (`measure_u2_loss_in_flight`).
+#[test]
+fn the_default_flies_a_mission_through_u2s_loss_and_lands() {
+    let items = [
+        item(0, MavCmd::MAV_CMD_NAV_TAKEOFF, 0.0, 0.0, 3.0, 0.0),
+        item(1, MavCmd::MAV_CMD_NAV_WAYPOINT, 8.0, 0.0, 3.0, 0.0),
+        item(2, MavCmd::MAV_CMD_NAV_WAYPOINT, 8.0, 6.0, 3.0, 2.0),
+        item(3, MavCmd::MAV_CMD_NAV_LAND, 8.0, 6.0, 0.0, 0.0),
+    ];
+    for (name, text) in [
+        ("default", with_u2_loss(DEFAULT_SCENARIO, true)),
+        (
+            "rtk_gnss seed 2",
+            with_u2_loss(&real_vehicle("rtk_gnss", false, true, 2), true),
+        ),
+    ] {
+        let sc = Scenario::from_toml_str(&text).expect("scenario");
+        let (f, v, _) = fly_on(
+            &sc,
+            crate::sim_vehicle::DEFAULT_CONTROLLER,
+            &items,
+            90.0,
+            None,
+        );
+        let st = v.state();
+        eprintln!(
+            "{name}: {:.1} s, reached {:?}, worst tracking {:.3} m, landed at {:?} (true)",
+            f.seconds, f.reached, f.worst_tracking, st.truth.position
+        );
+        assert!(
+            f.texts
+                .iter()
+                .any(|t| t.ends_with("loss_of_effectiveness on U2")),
+            "{name}: U2's fault not reported: {:?}",
+            f.texts
+        );
+        assert!(
+            flew_the_mission(&f, &v),
+            "{name}: halted {:?}, reached {:?}, armed {}, at {:?}: {:?}",
+            f.halted,
+            f.reached,
+            st.armed,
+            st.truth.position,
+            f.texts
+        );
+    }
+}
+
 /// The commands of one `test_rotor_out.py` run (arm, take-off to 5 m, motor 1 off, land) at the
 /// simulation times the gateway logged them (`RUST_LOG=mmuav_gateway=debug`).
 fn rotor_out_commands(arm: f64, takeoff: f64, fault: f64, land: f64) -> Vec<(f64, MavMessage)> {
