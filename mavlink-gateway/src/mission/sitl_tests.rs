@@ -235,17 +235,21 @@ fn texts(out: &[MavMessage]) -> Vec<String> {
         .collect()
 }
 
-/// Take-off to 3 m, two waypoints (8 m north; 8 m north 6 m east, hold 2 s), land there: every
-/// item reached in order, landed and disarmed within the acceptance radius of the landing point,
-/// the horizontal speed near the 2 m/s limit of the reference.
-#[test]
-fn the_closed_loop_flies_a_mission_and_lands() {
-    let items = [
+/// Take-off to 3 m, two waypoints (8 m north; 8 m north 6 m east, hold 2 s), land there (28 s).
+fn mission() -> [MISSION_ITEM_INT_DATA; 4] {
+    [
         item(0, MavCmd::MAV_CMD_NAV_TAKEOFF, 0.0, 0.0, 3.0, 0.0),
         item(1, MavCmd::MAV_CMD_NAV_WAYPOINT, 8.0, 0.0, 3.0, 0.0),
         item(2, MavCmd::MAV_CMD_NAV_WAYPOINT, 8.0, 6.0, 3.0, 2.0),
         item(3, MavCmd::MAV_CMD_NAV_LAND, 8.0, 6.0, 0.0, 0.0),
-    ];
+    ]
+}
+
+/// The [`mission`]: every item reached in order, landed and disarmed within the acceptance radius
+/// of the landing point, the horizontal speed near the 2 m/s limit of the reference.
+#[test]
+fn the_closed_loop_flies_a_mission_and_lands() {
+    let items = mission();
     let (f, v, gw) = fly(&items, 90.0, None);
     assert_eq!(f.halted, None);
     let st = v.state();
@@ -329,12 +333,7 @@ fn csmc_paper_flies_the_mission_on_the_whole_real_vehicle() {
     let text = sitl_as(MOCAP_SCENARIO, false, false);
     let sc = Scenario::from_toml_str(&text).expect("scenario");
     assert!(!sc.actuators.ideal);
-    let items = [
-        item(0, MavCmd::MAV_CMD_NAV_TAKEOFF, 0.0, 0.0, 3.0, 0.0),
-        item(1, MavCmd::MAV_CMD_NAV_WAYPOINT, 8.0, 0.0, 3.0, 0.0),
-        item(2, MavCmd::MAV_CMD_NAV_WAYPOINT, 8.0, 6.0, 3.0, 2.0),
-        item(3, MavCmd::MAV_CMD_NAV_LAND, 8.0, 6.0, 0.0, 0.0),
-    ];
+    let items = mission();
     let (f, v, _) = fly_on(&sc, Variant::CsmcPaper, &items, 90.0, None);
     let st = v.state();
     eprintln!(
@@ -426,12 +425,7 @@ fn the_default_is_scenario2_mocaps_real_vehicle() {
 #[test]
 #[ignore = "a measurement (60 s): docs/mavlink.md, The real vehicle"]
 fn measure_real_vehicle_missions() {
-    let items = [
-        item(0, MavCmd::MAV_CMD_NAV_TAKEOFF, 0.0, 0.0, 3.0, 0.0),
-        item(1, MavCmd::MAV_CMD_NAV_WAYPOINT, 8.0, 0.0, 3.0, 0.0),
-        item(2, MavCmd::MAV_CMD_NAV_WAYPOINT, 8.0, 6.0, 3.0, 2.0),
-        item(3, MavCmd::MAV_CMD_NAV_LAND, 8.0, 6.0, 0.0, 0.0),
-    ];
+    let items = mission();
     let mut default_flew = 0;
     for src in ["mocap", "rtk_gnss"] {
         for (actuators, ideal, stated) in [
@@ -531,12 +525,7 @@ fn with_u2_loss(text: &str, payload: bool) -> String {
 #[test]
 #[ignore = "a measurement (80 flights): docs/mavlink.md, The real vehicle"]
 fn measure_u2_loss_in_flight() {
-    let items = [
-        item(0, MavCmd::MAV_CMD_NAV_TAKEOFF, 0.0, 0.0, 3.0, 0.0),
-        item(1, MavCmd::MAV_CMD_NAV_WAYPOINT, 8.0, 0.0, 3.0, 0.0),
-        item(2, MavCmd::MAV_CMD_NAV_WAYPOINT, 8.0, 6.0, 3.0, 2.0),
-        item(3, MavCmd::MAV_CMD_NAV_LAND, 8.0, 6.0, 0.0, 0.0),
-    ];
+    let items = mission();
     for src in ["mocap", "rtk_gnss"] {
         for (case, payload) in [
             ("U2 -25 % at 10 s", false),
@@ -576,12 +565,7 @@ fn measure_u2_loss_in_flight() {
 /// before PT2FASMC, lands 1.5 m from the landing point (`measure_u2_loss_in_flight`).
 #[test]
 fn the_default_flies_a_mission_through_u2s_loss_and_lands() {
-    let items = [
-        item(0, MavCmd::MAV_CMD_NAV_TAKEOFF, 0.0, 0.0, 3.0, 0.0),
-        item(1, MavCmd::MAV_CMD_NAV_WAYPOINT, 8.0, 0.0, 3.0, 0.0),
-        item(2, MavCmd::MAV_CMD_NAV_WAYPOINT, 8.0, 6.0, 3.0, 2.0),
-        item(3, MavCmd::MAV_CMD_NAV_LAND, 8.0, 6.0, 0.0, 0.0),
-    ];
+    let items = mission();
     for (name, text) in [
         ("default", with_u2_loss(DEFAULT_SCENARIO, true)),
         (
