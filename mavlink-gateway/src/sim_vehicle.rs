@@ -38,10 +38,10 @@ pub const DEFAULT_SCENARIO: &str = include_str!("../scenarios/sitl.toml");
 
 /// The SITL's default controller. CHOICE: PT2FASMC, the controller README.md names for a real
 /// vehicle (with the delay budget the default scenario states). On the default vehicle it holds
-/// every SITL measurement csmc-dob (the default until the commit after 94b8e47) holds: the
-/// missions, 10 of 10 seeds on either fix source; a rotor off at the hover, 60 of 60 landed
-/// within 1 m; and Scenario 2's payload and 25 % loss of U2 during the mission, where it flies
-/// 20 of 20 and csmc-dob 19 of 20 (docs/mavlink.md, "The real vehicle").
+/// every SITL measurement csmc-dob (the default before 02619ef) holds: the missions, 10 of 10
+/// seeds on either fix source; a rotor off at the hover, 60 of 60 landed within 1 m; and
+/// Scenario 2's payload and 25 % loss of U2 during the mission, where it flies 20 of 20 and
+/// csmc-dob 19 of 20 (docs/mavlink.md, "The real vehicle").
 pub const DEFAULT_CONTROLLER: Variant = Variant::Pt2fasmc;
 
 /// Height below which (with a small vertical speed) the vehicle counts as on the ground (a disarm
