@@ -184,9 +184,16 @@ fn solve_end(
 /// footprints that are not proportional by construction (module doc, "When it applies").
 pub(crate) fn first_rule_proportional(lower: &[f32], upper: &[f32], c: f32) -> bool {
     match (lower.first(), upper.first()) {
-        (Some(&l), Some(&u)) => u >= 0.0 && l == c * u,
+        (Some(&l), Some(&u)) => rule_proportional(l, u, c),
         _ => true,
     }
+}
+
+/// [`reduce`]'s proportionality condition for one rule: `upper >= 0` and `lower == c * upper`
+/// in f32. NaN fails both comparisons.
+#[inline(always)]
+fn rule_proportional(l: f32, u: f32, c: f32) -> bool {
+    u >= 0.0 && l == c * u
 }
 
 /// The fast reduction of a proportional firing (module doc), or `None` when it does not apply
@@ -211,8 +218,8 @@ pub(crate) fn reduce(
     let (mut kl, mut kr) = (0usize, 0usize);
     let mut proportional = true;
     for ((&th, &l), &u) in theta.iter().zip(lower).zip(upper) {
-        // NaN fails both comparisons; an infinite `u` makes a sum infinite (checked below).
-        proportional &= u >= 0.0 && l == c * u;
+        // An infinite `u` makes a sum infinite (checked below).
+        proportional &= rule_proportional(l, u, c);
         let p = u * th;
         // A product below the normal range (a tiny consequent on a small firing) has lost
         // bits the bound does not allow for: the general reducer answers then.
